@@ -1,0 +1,11 @@
+# Stackelberg quantity competition (SPEC 5.1). Closed-form targets are in summary.json.
+defaults:
+  - market_schema
+  - _self_
+
+name: market
+levels: [0, 1]      # a level per firm; the number of firms follows
+demand: 120.0       # A
+cost: 12.0          # c
+q_max: 150.0        # quantity at action +1 (action -1 = 0)
+reward_scale: 1000.0

@@ -1,0 +1,88 @@
+"""A small typed registry: plugins (algorithms, environments, alpha schedules, benchmark
+references) register themselves by name where they are defined.
+
+    @ALGOS.register("maddpg", config=MaddpgConfig)
+    class MADDPG(Algorithm): ...
+
+Registering with a ``config`` dataclass also stores it in Hydra's ConfigStore as
+``<group>/<name>_schema``, which the group's YAML file lists in its defaults: a misspelt key or a
+wrong type in ``conf/<group>/<name>.yaml`` or on the command line then fails at start-up.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any, Generic, TypeVar
+
+from hydra.core.config_store import ConfigStore
+
+T = TypeVar("T")
+
+
+class UnknownNameError(KeyError):
+    """Raised for a name nobody registered; the message lists the valid names."""
+
+    def __str__(self) -> str:  # KeyError would print the message in quotes
+        return str(self.args[0])
+
+
+class Registry(Generic[T]):
+    """Name -> plugin (a class or factory) for one plugin kind, plus its config schema."""
+
+    def __init__(self, kind: str, group: str | None = None) -> None:
+        self.kind = kind
+        self.group = group  # the Hydra config group holding one YAML file per plugin
+        self._entries: dict[str, T] = {}
+        self._configs: dict[str, type] = {}
+
+    def register(self, name: str, config: type | None = None) -> Callable[[T], T]:
+        """Decorator registering ``obj`` under ``name`` (and its config schema, if given)."""
+
+        def decorator(obj: T) -> T:
+            if name in self._entries and self._entries[name] is not obj:
+                raise ValueError(f"{self.kind} {name!r} is already registered")
+            self._entries[name] = obj
+            if config is not None:
+                self._configs[name] = config
+                if self.group is not None:
+                    ConfigStore.instance().store(
+                        group=self.group, name=f"{name}_schema", node=config
+                    )
+            return obj
+
+        return decorator
+
+    def get(self, name: str) -> T:
+        try:
+            return self._entries[name]
+        except KeyError:
+            raise UnknownNameError(
+                f"unknown {self.kind} {name!r}; registered: {', '.join(self.names()) or 'none'}"
+            ) from None
+
+    def config(self, name: str) -> type | None:
+        self.get(name)
+        return self._configs.get(name)
+
+    def names(self) -> list[str]:
+        return sorted(self._entries)
+
+    def __contains__(self, name: object) -> bool:
+        return name in self._entries
+
+    def build(self, name: str, *args: Any, **kwargs: Any) -> Any:
+        return self.get(name)(*args, **kwargs)  # type: ignore[operator]
+
+
+ALGOS: Registry[Any] = Registry("algorithm", group="algo")
+ENVS: Registry[Any] = Registry("environment", group="env")
+SCHEDULES: Registry[Any] = Registry("alpha schedule", group="schedule")
+# Reference simulators for ``smarl-bench env X --reference NAME`` (mpe2, highway-env, ...).
+BENCH_REFERENCES: Registry[Any] = Registry("benchmark reference")
+
+
+def load_plugins() -> None:
+    """Import every built-in plugin module so that it registers itself."""
+    import smarl.algos  # noqa: F401
+    import smarl.envs  # noqa: F401
+    import smarl.schedules  # noqa: F401
