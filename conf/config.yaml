@@ -1,0 +1,36 @@
+# smarl: root config. Runner settings here; algo/env/schedule come from their groups.
+# Schema (types, allowed keys): smarl.config.Config.
+defaults:
+  - smarl_schema
+  - algo: maddpg
+  - env: market
+  - schedule: static
+  - _self_
+
+seed: 0
+device: cpu
+total_steps: 20000        # environment steps, counting every copy
+num_envs: 64              # copies simulated together
+batch_size: 256
+buffer_size: 100000
+warmup_steps: 1000        # random actions, no updates
+updates_per_step: 0.25    # gradient updates per environment step
+eval_interval: 5000       # 0 = only at the end
+eval_episodes: 16
+log_interval: 1000
+checkpoint_interval: 0    # 0 = only at the end
+keep_checkpoints: 3
+progress: null            # null = progress bar only on a terminal
+torch_threads: 0
+
+hydra:
+  run:
+    dir: outputs/runs/${now:%Y-%m-%d_%H-%M-%S}_${algo.name}_${env.name}_s${seed}
+  sweep:
+    dir: outputs/multirun/${now:%Y-%m-%d_%H-%M-%S}
+    subdir: ${hydra.job.num}_${hydra.job.override_dirname}
+  job:
+    chdir: false
+    config:
+      override_dirname:
+        exclude_keys: [hydra.run.dir, hydra.sweep.dir]

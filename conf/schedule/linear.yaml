@@ -1,0 +1,8 @@
+# alpha(p), p = env_steps / horizon (SPEC 3.4)
+defaults:
+  - linear_schema
+  - _self_
+
+name: linear
+alpha_max: 1.0   # multiplies the schedule's value
+horizon: null    # T; null = the run's total_steps

@@ -1,0 +1,9 @@
+# A constant alpha (SPEC 3.4). Only SMARL reads the schedule.
+defaults:
+  - static_schema
+  - _self_
+
+name: static
+alpha: 1.0
+alpha_max: 1.0
+horizon: null

@@ -1,0 +1,58 @@
+"""The algorithm interface the generic runner drives.
+
+The runner knows nothing algorithm-specific: it calls :meth:`Algorithm.act` during rollouts and
+evaluation, :meth:`Algorithm.update` on replay batches, :meth:`Algorithm.set_progress` with the
+number of environment steps so far (noise annealing, alpha schedules), and the ``state_dict``
+pair for checkpoints. Everything is in role order (see :mod:`smarl.envs.base`).
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+from typing import Any
+
+import torch
+from torch import Tensor
+
+from smarl.buffer import Batch
+from smarl.envs.base import EnvSpec
+
+
+@dataclass
+class TrainContext:
+    """What an algorithm needs to know about the run it is part of."""
+
+    spec: EnvSpec
+    total_steps: int
+    device: torch.device
+    seed: int = 0
+    schedule: Any = None  # an alpha schedule (smarl.schedules), used by SMARL
+
+
+class Algorithm(ABC):
+    """A multi-agent learner over the roles of one env spec."""
+
+    def __init__(self, cfg: Any, ctx: TrainContext) -> None:
+        self.cfg = cfg
+        self.ctx = ctx
+        self.spec = ctx.spec
+        self.device = ctx.device
+        self.env_steps = 0
+
+    @abstractmethod
+    def act(self, obs: list[Tensor], explore: bool) -> list[Tensor]:
+        """Actions per role ``[B, act_dims[k]]`` in [-1, 1]; ``explore=False`` is greedy."""
+
+    @abstractmethod
+    def update(self, batch: Batch) -> dict[str, Tensor]:
+        """One gradient update; returns diagnostics (tensors, per role where it applies)."""
+
+    def set_progress(self, env_steps: int) -> None:
+        self.env_steps = env_steps
+
+    @abstractmethod
+    def state_dict(self) -> dict[str, Any]: ...
+
+    @abstractmethod
+    def load_state_dict(self, state: dict[str, Any]) -> None: ...

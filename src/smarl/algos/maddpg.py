@@ -1,0 +1,241 @@
+"""MADDPG (SPEC 2; thesis sec. 2.2.1, Alg. 1; Lowe et al. 2017).
+
+Per role ``i``: an actor ``mu_i`` and a centralized critic ``Q_i(x, a_0, ..., a_N-1)`` that sees the
+global state ``x`` (all observations) and **every** agent's action, with Polyak-averaged targets.
+
+* critic:  minimise ``(Q_i(x, a) - y_i)^2``, ``y_i = r_i + gamma (1 - done) Q'_i(x', a')``,
+  ``a'_k = mu'_k(o'_k)``                                                      (thesis eq. 2.8)
+* actor:   minimise ``-Q_i(x, a_0, .., a_i = mu_i(o_i), .., a_N-1)``, others from the buffer
+
+MADDPG runs with every agent on one level (:meth:`Hierarchy.flat`): nobody sees another's action.
+SMARL (:mod:`smarl.algos.smarl`) subclasses this with the env's hierarchy and adds the
+Stackelberg parts; the helpers below are written for any hierarchy so that both share them.
+"""
+
+from __future__ import annotations
+
+import copy
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import torch
+from torch import Tensor, nn
+
+from smarl.algos.base import Algorithm, TrainContext
+from smarl.buffer import Batch
+from smarl.config import AlgoConfig, ConfigError
+from smarl.exploration import GaussianActionNoise
+from smarl.hierarchy import Hierarchy
+from smarl.nets import Actor, CriticEnsemble, polyak_update_
+from smarl.registry import ALGOS
+
+
+@dataclass
+class MaddpgConfig(AlgoConfig):
+    name: str = "maddpg"
+
+
+def make_adam(params: Any, lr: float) -> torch.optim.Adam:
+    """Adam with the fused kernel (one op for all parameters: several times faster for the
+    small networks used here than the per-tensor loop)."""
+    return torch.optim.Adam(params, lr=lr, fused=True)
+
+
+def reorder_to_next_roles(next_obs: list[Tensor], next_role: Tensor | None) -> list[Tensor]:
+    """Put ``o_t+1`` (stored in the role order of ``t``) into the role order of ``t+1``.
+
+    ``next_role[b, k]`` is the role at ``t+1`` of the agent that held role ``k`` at ``t``
+    (SPEC 1, position-based hierarchy). ``None`` means the roles did not change.
+    """
+    if next_role is None:
+        return next_obs
+    stacked = torch.stack(next_obs, dim=1)  # [B, N, o]; role-based envs have equal obs sizes
+    index = next_role.unsqueeze(-1).expand_as(stacked)
+    return list(torch.zeros_like(stacked).scatter_(1, index, stacked).unbind(dim=1))
+
+
+@ALGOS.register("maddpg", config=MaddpgConfig)
+class MADDPG(Algorithm):
+    """Multi-agent DDPG with centralized critics; the base of SMARL and M3DDPG."""
+
+    def __init__(self, cfg: Any, ctx: TrainContext) -> None:
+        super().__init__(cfg, ctx)
+        spec = self.spec
+        self.n = spec.n_roles
+        self.hierarchy = self.make_hierarchy()
+        self.actors = nn.ModuleList(
+            Actor(
+                self.hierarchy.policy_input_dim(i, spec.obs_dims, spec.act_dims),
+                spec.act_dims[i],
+                cfg.actor_hidden,
+            )
+            for i in range(self.n)
+        ).to(self.device)
+        critic_in = sum(spec.obs_dims) + sum(spec.act_dims)
+        self.critic = CriticEnsemble(self.n, critic_in, cfg.critic_hidden).to(self.device)
+        self.target_actors = copy.deepcopy(self.actors).requires_grad_(False)
+        self.target_critic = copy.deepcopy(self.critic).requires_grad_(False)
+        # Adam is elementwise: one optimiser over all actors equals one optimiser per actor.
+        self.actor_opt = make_adam(self.actors.parameters(), cfg.actor_lr)
+        self.critic_opt = make_adam(self.critic.parameters(), cfg.critic_lr)
+        self.exploration = self.make_exploration()
+        self.updates = 0
+
+    # ------------------------------------------------------------------ construction hooks
+    def make_hierarchy(self) -> Hierarchy:
+        """MADDPG ignores the env's levels: all agents act simultaneously (SPEC 2)."""
+        return Hierarchy.flat(self.spec.n_roles)
+
+    def make_exploration(self) -> GaussianActionNoise:
+        if self.cfg.exploration != "gaussian":
+            raise ConfigError(
+                f"algo.exploration={self.cfg.exploration!r} is not supported; valid: gaussian"
+            )
+        generator = torch.Generator(device=self.device)
+        generator.manual_seed(self.ctx.seed + 7919)
+        return GaussianActionNoise(
+            self.cfg.noise_std,
+            self.cfg.noise_std_final,
+            int(self.cfg.noise_anneal * self.ctx.total_steps),
+            generator,
+        )
+
+    # ------------------------------------------------------------------ acting
+    @torch.no_grad()
+    def act(self, obs: list[Tensor], explore: bool) -> list[Tensor]:
+        """Level by level, each level's executed (noisy) actions fed to the levels below (3.1)."""
+
+        def policy(i: int, x: Tensor) -> Tensor:
+            action = self.actors[i](x)
+            return self.exploration(action) if explore else action
+
+        return self.hierarchy.cascade(policy, obs)
+
+    def set_progress(self, env_steps: int) -> None:
+        super().set_progress(env_steps)
+        self.exploration.env_steps = env_steps
+
+    # ------------------------------------------------------------------ shared helpers
+    def joint_actions(self, per_member: Sequence[Sequence[Tensor]]) -> Tensor:
+        """Critic action input ``[N, B, sum(act_dims)]``: member ``i`` sees ``per_member[i]``."""
+        return torch.stack([torch.cat(list(actions), dim=1) for actions in per_member])
+
+    def critic_values(self, critic: CriticEnsemble, obs: Sequence[Tensor], joint: Tensor) -> Tensor:
+        """``Q_i(x, joint[i])`` for every member ``i``: ``[N, B]``; ``x`` = all observations."""
+        state = torch.cat(list(obs), dim=1)
+        return critic(torch.cat([state.expand(self.n, -1, -1), joint], dim=2))
+
+    def policy_actions(
+        self, actors: nn.ModuleList, obs: Sequence[Tensor], leader_actions: Sequence[Tensor]
+    ) -> list[Tensor]:
+        """``mu_i(o_i, a_L(i))`` for every role, leaders' actions taken from ``leader_actions``."""
+        return [
+            actors[i](self.hierarchy.policy_input(i, obs[i], leader_actions))
+            for i in range(self.n)
+        ]
+
+    def target_actions(self, next_obs: list[Tensor]) -> list[Tensor]:
+        """Target policies' actions at ``x'``, level by level (SPEC 3.2; flat for MADDPG)."""
+        return self.hierarchy.cascade(lambda i, x: self.target_actors[i](x), next_obs)
+
+    # ------------------------------------------------------------------ update
+    def update(self, batch: Batch) -> dict[str, Tensor]:
+        metrics = self.critic_update(batch)
+        metrics.update(self.actor_update(batch))
+        polyak_update_(self.target_actors, self.actors, self.cfg.tau)
+        polyak_update_(self.target_critic, self.critic, self.cfg.tau)
+        self.updates += 1
+        return metrics
+
+    @torch.no_grad()
+    def critic_target(self, batch: Batch) -> Tensor:
+        """``y_i = r_i + gamma (1 - done) Q'_j(x', a')`` per role ``i``: ``[B, N]``.
+
+        ``x'`` and ``a'`` are in the role order of ``t+1``; ``j`` is the role that role ``i``'s
+        agent holds at ``t+1`` (``j = i`` unless the hierarchy is position-based).
+        """
+        next_obs = reorder_to_next_roles(batch.next_obs, batch.next_role)
+        next_actions = self.target_actions(next_obs)
+        joint = self.joint_actions([next_actions] * self.n)
+        q_next = self.critic_values(self.target_critic, next_obs, joint).T  # [B, N]
+        if batch.next_role is not None:
+            q_next = q_next.gather(1, batch.next_role)
+        not_done = (1.0 - batch.done).unsqueeze(1)
+        return batch.reward + self.cfg.gamma * not_done * q_next
+
+    def critic_update(self, batch: Batch) -> dict[str, Tensor]:
+        target = self.critic_target(batch)
+        q = self.critic_values(self.critic, batch.obs, self.joint_actions([batch.act] * self.n))
+        loss = (q - target.T).pow(2).mean(dim=1)  # [N], one TD loss per critic
+        self.critic_opt.zero_grad(set_to_none=True)
+        loss.sum().backward()  # members are independent: the sum gives each its own gradient
+        if self.cfg.grad_clip > 0:
+            self.critic.clip_member_grads_(self.cfg.grad_clip)
+        self.critic_opt.step()
+        return {"critic_loss": loss.detach(), "q_mean": q.detach().mean(dim=1)}
+
+    def actor_update(self, batch: Batch) -> dict[str, Tensor]:
+        """``-Q_i(x, a_i = mu_i(o_i, a_L), a_-i from the buffer)`` per role (thesis Alg. 1)."""
+        live = self.policy_actions(self.actors, batch.obs, batch.act)
+        per_member = [self.with_action(batch.act, {i: live[i]}) for i in range(self.n)]
+        q = self.critic_values(self.critic, batch.obs, self.joint_actions(per_member))
+        loss = -q.mean(dim=1)  # [N]; loss[i] depends on actor i only
+        self.apply_actor_grads(self.actor_grads(loss))
+        return {"actor_loss": loss.detach()}
+
+    # ------------------------------------------------------------------ gradient plumbing
+    @staticmethod
+    def with_action(actions: Sequence[Tensor], replace: dict[int, Tensor]) -> list[Tensor]:
+        """A copy of ``actions`` with the roles in ``replace`` swapped for the given tensors."""
+        return [replace.get(k, a) for k, a in enumerate(actions)]
+
+    def actor_grads(self, loss: Tensor) -> list[list[Tensor]]:
+        """Gradient of ``loss.sum()`` w.r.t. each actor's parameters, grouped per actor.
+
+        Valid as per-actor gradients only where ``loss[i]`` depends on no other actor's
+        parameters (callers arrange that with ``stop_grad`` / detached parameters).
+        """
+        params = [list(actor.parameters()) for actor in self.actors]
+        flat = torch.autograd.grad(loss.sum(), [p for ps in params for p in ps], allow_unused=True)
+        grads, k = [], 0
+        for ps in params:
+            grads.append(
+                [torch.zeros_like(p) if g is None else g for p, g in zip(ps, flat[k:], strict=False)]
+            )
+            k += len(ps)
+        return grads
+
+    def apply_actor_grads(self, grads: list[list[Tensor]]) -> None:
+        """Set the actors' gradients, clip each actor's separately, take an optimiser step."""
+        for actor, actor_grads in zip(self.actors, grads, strict=True):
+            for p, g in zip(actor.parameters(), actor_grads, strict=True):
+                p.grad = g
+            if self.cfg.grad_clip > 0:
+                nn.utils.clip_grad_norm_(actor.parameters(), self.cfg.grad_clip)
+        self.actor_opt.step()
+
+    # ------------------------------------------------------------------ checkpoints
+    def state_dict(self) -> dict[str, Any]:
+        return {
+            "actors": self.actors.state_dict(),
+            "critic": self.critic.state_dict(),
+            "target_actors": self.target_actors.state_dict(),
+            "target_critic": self.target_critic.state_dict(),
+            "actor_opt": self.actor_opt.state_dict(),
+            "critic_opt": self.critic_opt.state_dict(),
+            "exploration": self.exploration.state_dict(),
+            "updates": self.updates,
+            "env_steps": self.env_steps,
+        }
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        self.actors.load_state_dict(state["actors"])
+        self.critic.load_state_dict(state["critic"])
+        self.target_actors.load_state_dict(state["target_actors"])
+        self.target_critic.load_state_dict(state["target_critic"])
+        self.actor_opt.load_state_dict(state["actor_opt"])
+        self.critic_opt.load_state_dict(state["critic_opt"])
+        self.exploration.load_state_dict(state["exploration"])
+        self.updates = int(state["updates"])
+        self.set_progress(int(state["env_steps"]))

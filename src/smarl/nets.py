@@ -1,0 +1,90 @@
+"""Networks: per-agent actors and an ensemble of centralized critics.
+
+All critics of a run see the same kind of input (every observation and every action, SPEC 2), so
+they are stored as one *ensemble*: member ``i`` is agent ``i``'s critic, and one batched matmul
+evaluates all of them. Adam is elementwise, so one optimiser over the ensemble is exactly one
+optimiser per critic.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import torch
+from torch import Tensor, nn
+
+
+def mlp(in_dim: int, hidden: Sequence[int], out_dim: int) -> nn.Sequential:
+    """ReLU MLP (SPEC 6)."""
+    layers: list[nn.Module] = []
+    for width in hidden:
+        layers += [nn.Linear(in_dim, width), nn.ReLU()]
+        in_dim = width
+    layers.append(nn.Linear(in_dim, out_dim))
+    return nn.Sequential(*layers)
+
+
+class Actor(nn.Module):
+    """Deterministic policy ``mu_i(o_i, a_L(i))`` with a tanh output in [-1, 1]."""
+
+    def __init__(self, in_dim: int, act_dim: int, hidden: Sequence[int]) -> None:
+        super().__init__()
+        self.net = mlp(in_dim, hidden, act_dim)
+
+    def forward(self, x: Tensor) -> Tensor:
+        return torch.tanh(self.net(x))
+
+
+class EnsembleLinear(nn.Module):
+    """``E`` independent linear layers applied to ``[E, B, in]`` with one batched matmul."""
+
+    def __init__(self, members: int, in_dim: int, out_dim: int) -> None:
+        super().__init__()
+        bound = 1.0 / math.sqrt(in_dim)  # nn.Linear's default initialisation
+        self.weight = nn.Parameter(torch.empty(members, in_dim, out_dim).uniform_(-bound, bound))
+        self.bias = nn.Parameter(torch.empty(members, 1, out_dim).uniform_(-bound, bound))
+
+    def forward(self, x: Tensor) -> Tensor:
+        return torch.baddbmm(self.bias, x, self.weight)
+
+
+class CriticEnsemble(nn.Module):
+    """``N`` centralized critics ``Q_i(x, a_0, ..., a_N-1)``; input ``[N, B, D]``, output ``[N, B]``."""
+
+    def __init__(self, members: int, in_dim: int, hidden: Sequence[int]) -> None:
+        super().__init__()
+        self.members = members
+        layers: list[nn.Module] = []
+        for width in hidden:
+            layers += [EnsembleLinear(members, in_dim, width), nn.ReLU()]
+            in_dim = width
+        layers.append(EnsembleLinear(members, in_dim, 1))
+        self.net = nn.Sequential(*layers)
+
+    def forward(self, x: Tensor) -> Tensor:
+        if x.dim() != 3 or x.shape[0] != self.members:
+            raise ValueError(
+                f"CriticEnsemble expects [{self.members}, B, D] inputs, got {tuple(x.shape)}"
+            )
+        return self.net(x).squeeze(-1)
+
+    def member_grad_norms(self) -> Tensor:
+        """L2 norm of each member's gradient, ``[N]``."""
+        sq = sum(p.grad.pow(2).flatten(1).sum(1) for p in self.parameters() if p.grad is not None)
+        return torch.as_tensor(sq).sqrt()
+
+    def clip_member_grads_(self, max_norm: float) -> Tensor:
+        """Clip each member's gradient to ``max_norm`` separately; returns the norms before."""
+        norms = self.member_grad_norms()
+        scale = (max_norm / (norms + 1e-6)).clamp(max=1.0)
+        for p in self.parameters():
+            if p.grad is not None:
+                p.grad.mul_(scale.view(-1, *([1] * (p.grad.dim() - 1))))
+        return norms
+
+
+@torch.no_grad()
+def polyak_update_(target: nn.Module, source: nn.Module, tau: float) -> None:
+    """``theta' <- tau * theta + (1 - tau) * theta'`` for every parameter, in one fused op."""
+    torch._foreach_lerp_(list(target.parameters()), list(source.parameters()), tau)
