@@ -1,0 +1,12 @@
+# Highway driving, easy (SPEC 5.4, thesis 5.1.2): obstacles centred in their lanes.
+# Every key is a HighwayConfig field (src/smarl/envs/highway.py documents units and meaning).
+defaults:
+  - highway_schema
+  - _self_
+
+name: highway_easy
+n_agents: 2               # learning vehicles; role 0 = the one furthest ahead (leader)
+n_obstacles: 3            # obstacle vehicles, not trained
+n_observed_obstacles: 3   # nearest obstacles in each observation
+obstacle_offset: 0.0      # m, max lateral offset from the lane centre: 0 = centred (easy)
+crash_penalty: -250.0     # reward of a vehicle that collides or leaves the road (author's code)

@@ -1,0 +1,557 @@
+"""Highway driving with a position-based hierarchy (SPEC 5.4, thesis sec. 5.1.2 and 3.2.3).
+
+``B`` copies of a straight road with ``n_lanes`` lanes are simulated together with torch
+tensors. ``n_agents`` learning vehicles (2 by default) drive among ``n_obstacles`` obstacle
+vehicles (3 by default) that are not trained: they drive straight at a constant random speed and
+are respawned ahead of the leading learning vehicle once they are left behind.
+
+Coordinates and units (every constant is a :class:`HighwayConfig` field):
+
+* ``x`` [m] along the road (unbounded), ``y`` [m] across it, from the right road edge ``y = 0``
+  to the left edge ``y = n_lanes * lane_width``; lane ``l`` is centred at ``(l + 0.5) lane_width``.
+* ``heading`` [rad], 0 = along the road; ``speed`` [m/s] in ``[0, max_speed]``.
+* A vehicle is a ``vehicle_length x vehicle_width`` rectangle centred on ``(x, y)``.
+
+Physics (36 Hz, 9 substeps of ``dt = 1/36 s`` per action, i.e. 4 actions per second; 240 steps =
+60 s per episode). Actions are rates *(author's code, SPEC 5.4)*: every substep
+``acceleration += a0 * acceleration_rate * dt`` clipped to ``+-max_acceleration`` and
+``steering += a1 * steering_rate * dt`` clipped to ``+-max_steering``. Motion follows the
+kinematic bicycle model with the reference point at the centre of gravity, half-way between the
+axles (``l_r = wheelbase / 2``)::
+
+    beta = atan(l_r / wheelbase * tan(steering))        slip angle
+    x' = v cos(heading + beta),  y' = v sin(heading + beta),  heading' = v sin(beta) / l_r
+
+Each substep is integrated exactly for constant speed and steering (the path is a circular arc;
+we move along its chord), with the substep's mean speed (exact for constant acceleration), so
+constant-speed circles and constant-acceleration straight lines have no integration error.
+
+Collisions are checked every substep: oriented rectangles with the separating axis theorem,
+vectorised over ``[B, n_agents, n_vehicles]`` pairs (learning vehicle against learning vehicle and
+against obstacle; obstacles do not interact with each other: they may overlap, which changes
+nothing for the learners), and each learning vehicle against both road edges. A collision ends
+the copy's episode (``terminated``); at the time limit it is ``truncated``.
+
+Reward per learning vehicle and step (thesis 5.1.2): ``clip(v cos(heading) / max_speed, 0, 1) - 1``
+in ``[-1, 0]`` (forward speed only, at the end of the step). A vehicle that crashed during the
+step gets ``crash_penalty`` instead (-250 *(author's code)*; unscaled, so crashing is worse than
+standing still for a whole episode, -240). Vehicles not involved keep their speed reward.
+
+Position-based hierarchy (SPEC 1, thesis 3.2.3): every step and in every copy the learning
+vehicle furthest ahead (largest ``x``; ties to the lower vehicle index) holds role 0 (leader), the
+next role 1, and so on. ``step`` follows :mod:`smarl.envs.base` exactly: actions in role order at
+``t``; ``reward``/``next_obs`` for the same physical vehicles; ``next_role`` the role each of them
+holds at ``t+1``; ``obs`` in role order at ``t+1`` after auto-reset.
+
+Observation of a learning vehicle (SPEC 5.4), each value divided by a documented scale so that it
+lies in about ``[-1, 1]``:
+
+* own (6): acceleration / max_acceleration, steering / max_steering,
+  x / (max_speed * episode_seconds) (progress, ~[0, 1]), (y - road centre) / (road width / 2),
+  vx / max_speed, vy / max_speed;
+* every other learning vehicle, in role order (4 each): relative x / observation_range (clipped to
+  [-1, 1]), relative y / road width, relative vx and vy / max_speed;
+* the ``n_observed_obstacles`` nearest obstacles (Euclidean distance), nearest first, same 4
+  relative values.
+
+Vehicle size: the thesis says easy obstacles, centred in their lanes, let agents "travel between
+the lanes" and hard ones (random lateral offset) do not. With 2.5 m lanes that needs vehicles
+narrower than half a lane pair's gap, so we use 4.5 m x 1.2 m vehicles (our choice; the thesis
+and SPEC give no size); the hard offset defaults to the most that keeps an obstacle inside its
+lane, ``(lane_width - vehicle_width) / 2 = 0.65 m``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+from typing import Any
+
+import numpy as np
+import torch
+from torch import Tensor
+
+from smarl.config import EnvConfig
+from smarl.envs.base import BatchedEnv, EnvSpec, Step
+from smarl.registry import ENVS
+
+
+@dataclass
+class HighwayConfig(EnvConfig):
+    """Highway settings (SPEC 5.4); lengths in m, speeds in m/s, angles in degrees."""
+
+    name: str = "highway"
+    n_agents: int = 2  # learning vehicles; roles 0 (leader) .. n_agents - 1
+    n_obstacles: int = 3  # obstacle vehicles (not trained)
+    n_observed_obstacles: int = 3  # nearest obstacles in each observation (<= n_obstacles)
+    n_lanes: int = 3
+    lane_width: float = 2.5  # m
+    vehicle_length: float = 4.5  # m (our choice, see the module docstring)
+    vehicle_width: float = 1.2  # m (our choice, see the module docstring)
+    wheelbase: float = 4.0  # m; centre of gravity half-way between the axles
+    max_speed: float = 20.0  # m/s; speeds are clipped to [0, max_speed]
+    max_acceleration: float = 5.0  # m/s^2; acceleration state clipped to +-this
+    acceleration_rate: float = 5.0  # m/s^3 at action a0 = 1: acceleration += a0 * rate * dt
+    max_steering: float = 30.0  # degrees; steering state clipped to +-this
+    steering_rate: float = 30.0  # degrees/s at action a1 = 1: steering += a1 * rate * dt
+    physics_hz: float = 36.0  # physics substeps per second (dt = 1 / physics_hz)
+    substeps: int = 9  # physics substeps per action: 36 Hz / 9 = 4 actions per second
+    episode_length: int = 240  # actions per episode: 240 / 4 Hz = 60 s
+    agent_speed_min: float = 5.0  # m/s, learning vehicles' initial speed range
+    agent_speed_max: float = 10.0
+    agent_spawn_jitter: float = 10.0  # m; learning vehicles start at x in [0, jitter) ...
+    # ... one per lane in random lanes; more than n_lanes fill rows further back, each row
+    # (agent_spawn_jitter + 2 vehicle_length) behind the previous one, so none overlap.
+    obstacle_spawn_min: float = 70.0  # m ahead of the leading learning vehicle
+    obstacle_spawn_max: float = 100.0
+    obstacle_speed_min: float = 5.0  # m/s, constant per obstacle life
+    obstacle_speed_max: float = 7.0
+    obstacle_offset: float = 0.0  # m; max lateral offset from the lane centre (easy 0, hard > 0)
+    obstacle_respawn_behind: float = 20.0  # m behind the rearmost learning vehicle -> respawn
+    crash_penalty: float = -250.0  # reward of a vehicle that collided or left the road
+    observation_range: float = 100.0  # m; relative x is divided by this and clipped to [-1, 1]
+    render_pixels_per_metre: float = 5.0
+    render_view_behind: float = 30.0  # m behind the leader shown by render()
+    render_view_ahead: float = 110.0  # m ahead of the leader shown by render()
+
+
+@dataclass
+class HighwayState:
+    """The simulation state of all copies; vehicles are learning vehicles first, then obstacles.
+
+    Shapes: ``[B, V]`` with ``V = n_agents + n_obstacles`` for ``x``, ``y`` [m], ``heading``
+    [rad], ``speed`` [m/s]; ``[B, n_agents]`` for ``acceleration`` [m/s^2] and ``steering``
+    [rad] (obstacles have neither); ``t`` [B] long: steps since the copy's reset.
+    """
+
+    x: Tensor
+    y: Tensor
+    heading: Tensor
+    speed: Tensor
+    acceleration: Tensor
+    steering: Tensor
+    t: Tensor
+
+    def clone(self) -> HighwayState:
+        return HighwayState(**{f.name: getattr(self, f.name).clone() for f in fields(self)})
+
+
+def rectangles_overlap(
+    dx: Tensor,
+    dy: Tensor,
+    cos_a: Tensor,
+    sin_a: Tensor,
+    cos_b: Tensor,
+    sin_b: Tensor,
+    half_length: float,
+    half_width: float,
+) -> Tensor:
+    """Whether rectangle B overlaps rectangle A (separating axis theorem), elementwise.
+
+    Both rectangles are ``2 half_length x 2 half_width``, A centred at the origin with heading
+    ``(cos_a, sin_a)``, B centred at ``(dx, dy)`` with heading ``(cos_b, sin_b)``; all tensors
+    broadcast together. Two convex rectangles are disjoint iff their projections onto one of
+    the 4 edge normals are disjoint; touching counts as no overlap.
+    """
+    cos_rel = (cos_a * cos_b + sin_a * sin_b).abs_()  # |cos(heading_b - heading_a)|
+    sin_rel = (sin_b * cos_a - cos_b * sin_a).abs_()
+    # Half-extent of one rectangle projected on the other's length and width axes.
+    extent_long = half_length * (1.0 + cos_rel) + half_width * sin_rel
+    extent_lat = half_width * (1.0 + cos_rel) + half_length * sin_rel
+    return (
+        ((dx * cos_a + dy * sin_a).abs_() < extent_long)
+        & ((dy * cos_a - dx * sin_a).abs_() < extent_lat)
+        & ((dx * cos_b + dy * sin_b).abs_() < extent_long)
+        & ((dy * cos_b - dx * sin_b).abs_() < extent_lat)
+    )
+
+
+@ENVS.register("highway", config=HighwayConfig)
+@ENVS.register("highway_easy", config=HighwayConfig)
+@ENVS.register("highway_hard", config=HighwayConfig)
+class HighwayEnv(BatchedEnv):
+    """``num_envs`` copies of the highway task; see the module docstring for the model."""
+
+    OWN_FEATURES = 6
+    RELATIVE_FEATURES = 4
+
+    def __init__(self, cfg: HighwayConfig, num_envs: int, device: str | torch.device = "cpu"):
+        super().__init__(num_envs, device)
+        self.cfg = cfg
+        self._validate(cfg)
+        n_agents, n_obstacles = cfg.n_agents, cfg.n_obstacles
+        self.n_agents, self.n_obstacles = n_agents, n_obstacles
+        self.n_vehicles = n_agents + n_obstacles
+        self.dt = 1.0 / cfg.physics_hz
+        self.road_width = cfg.n_lanes * cfg.lane_width
+        self.half_length = 0.5 * cfg.vehicle_length
+        self.half_width = 0.5 * cfg.vehicle_width
+        self.rear_to_cg = 0.5 * cfg.wheelbase  # l_r
+        self.max_steering = math.radians(cfg.max_steering)
+        self.steering_rate = math.radians(cfg.steering_rate)
+        self.episode_seconds = cfg.episode_length * cfg.substeps * self.dt
+        obs_dim = (
+            self.OWN_FEATURES
+            + self.RELATIVE_FEATURES * (n_agents - 1)
+            + self.RELATIVE_FEATURES * cfg.n_observed_obstacles
+        )
+        self.spec = EnvSpec(
+            obs_dims=(obs_dim,) * n_agents,
+            act_dims=(2,) * n_agents,
+            levels=tuple(range(n_agents)),
+            episode_length=cfg.episode_length,
+            role_based=True,
+            names=("leader",) + tuple(f"follower_{k}" for k in range(1, n_agents)),
+        )
+        b, dev = num_envs, self.device
+        self.state = HighwayState(
+            x=torch.zeros(b, self.n_vehicles, device=dev),
+            y=torch.zeros(b, self.n_vehicles, device=dev),
+            heading=torch.zeros(b, self.n_vehicles, device=dev),
+            speed=torch.zeros(b, self.n_vehicles, device=dev),
+            acceleration=torch.zeros(b, n_agents, device=dev),
+            steering=torch.zeros(b, n_agents, device=dev),
+            t=torch.zeros(b, dtype=torch.long, device=dev),
+        )
+        agent_index = torch.arange(n_agents, device=dev)
+        self._agent_index = agent_index.expand(b, n_agents)
+        # [A, V]: pairs to test for collisions (every learning vehicle vs every other vehicle).
+        self._not_self = agent_index[:, None] != torch.arange(self.n_vehicles, device=dev)
+        # For vehicle p, the k-th other learning vehicle in role order sits at role k + (k >= p's
+        # role); this table of k is expanded once.
+        self._other_slot = torch.arange(n_agents - 1, device=dev).expand(b, n_agents, -1)
+        self.vehicle_of_role = self._agent_index.clone()  # [B, A]: vehicle holding role k
+        self.role_of_vehicle = self._agent_index.clone()  # [B, A]: role held by vehicle p
+        self._reset_counters()
+        self._spawn(torch.ones(b, dtype=torch.bool, device=dev))
+
+    @staticmethod
+    def _validate(cfg: HighwayConfig) -> None:
+        problems = []
+        if cfg.n_agents < 1 or cfg.n_obstacles < 0:
+            problems.append("need n_agents >= 1 and n_obstacles >= 0")
+        if not 0 <= cfg.n_observed_obstacles <= cfg.n_obstacles:
+            problems.append("n_observed_obstacles must lie in [0, n_obstacles]")
+        if cfg.vehicle_width >= cfg.lane_width:
+            problems.append("vehicle_width must be below lane_width")
+        max_offset = 0.5 * (cfg.lane_width - cfg.vehicle_width)
+        if not 0.0 <= cfg.obstacle_offset <= max_offset + 1e-9:
+            problems.append(f"obstacle_offset must lie in [0, {max_offset:g}] to stay in the lane")
+        if cfg.substeps < 1 or cfg.physics_hz <= 0 or cfg.episode_length < 1:
+            problems.append("need substeps >= 1, physics_hz > 0, episode_length >= 1")
+        if cfg.obstacle_spawn_min > cfg.obstacle_spawn_max:
+            problems.append("obstacle_spawn_min must not exceed obstacle_spawn_max")
+        if problems:
+            raise ValueError(f"{cfg.name}: " + "; ".join(problems))
+
+    # ----------------------------------------------------------------------------- spawning
+    def _uniform(self, shape: tuple[int, ...], low: float, high: float) -> Tensor:
+        u = torch.rand(shape, generator=self.generator, device=self.device)
+        return u.mul_(high - low).add_(low)
+
+    def _random_permutation(self, size: int) -> Tensor:
+        """A random permutation of ``0..size-1`` per copy, ``[B, size]``."""
+        noise = torch.rand(self.num_envs, size, generator=self.generator, device=self.device)
+        return noise.argsort(dim=1)
+
+    def _lane_centre(self, lane: Tensor) -> Tensor:
+        return (lane.to(torch.float32) + 0.5) * self.cfg.lane_width
+
+    def _spawn(self, copies: Tensor) -> None:
+        """Start a new episode in the copies where ``copies`` [B] is True."""
+        cfg, s, n_agents, b = self.cfg, self.state, self.n_agents, self.num_envs
+        rows = -(-n_agents // cfg.n_lanes)  # ceil: rows of n_lanes slots
+        slot = self._random_permutation(rows * cfg.n_lanes)[:, :n_agents]
+        row_gap = cfg.agent_spawn_jitter + 2.0 * cfg.vehicle_length
+        x = self._uniform((b, n_agents), 0.0, cfg.agent_spawn_jitter) - row_gap * (
+            slot // cfg.n_lanes
+        ).to(torch.float32)
+        y = self._lane_centre(slot % cfg.n_lanes)
+        speed = self._uniform((b, n_agents), cfg.agent_speed_min, cfg.agent_speed_max)
+        mask = copies[:, None]
+        agents = slice(0, n_agents)
+        for name, value in (("x", x), ("y", y), ("speed", speed)):
+            target = getattr(s, name)
+            target[:, agents] = torch.where(mask, value, target[:, agents])
+        zero = torch.zeros((), device=self.device)
+        s.heading[:, agents] = torch.where(mask, zero, s.heading[:, agents])
+        s.acceleration.copy_(torch.where(mask, zero, s.acceleration))
+        s.steering.copy_(torch.where(mask, zero, s.steering))
+        s.t.masked_fill_(copies, 0)
+        if self.n_obstacles:
+            # Distinct lanes at the start (as far as lanes go), random lanes on respawn.
+            width = max(self.n_obstacles, cfg.n_lanes)
+            lanes = self._random_permutation(width)[:, : self.n_obstacles] % cfg.n_lanes
+            self._place_obstacles(copies[:, None].expand(b, self.n_obstacles), lanes)
+
+    def _place_obstacles(self, which: Tensor, lanes: Tensor | None = None) -> None:
+        """(Re)spawn the obstacles where ``which`` [B, n_obstacles] is True, ahead of the leader."""
+        cfg, s, b, n = self.cfg, self.state, self.num_envs, self.n_obstacles
+        if lanes is None:
+            lanes = torch.randint(cfg.n_lanes, (b, n), generator=self.generator, device=self.device)
+        leader_x = s.x[:, : self.n_agents].amax(dim=1, keepdim=True)
+        x = leader_x + self._uniform((b, n), cfg.obstacle_spawn_min, cfg.obstacle_spawn_max)
+        y = self._lane_centre(lanes)
+        if cfg.obstacle_offset > 0:
+            y = y + self._uniform((b, n), -cfg.obstacle_offset, cfg.obstacle_offset)
+        speed = self._uniform((b, n), cfg.obstacle_speed_min, cfg.obstacle_speed_max)
+        obstacles = slice(self.n_agents, None)
+        for name, value in (("x", x), ("y", y), ("speed", speed)):
+            target = getattr(s, name)
+            target[:, obstacles] = torch.where(which, value, target[:, obstacles])
+        s.heading[:, obstacles] = torch.where(which, 0.0, s.heading[:, obstacles])
+
+    def _respawn_left_behind(self) -> None:
+        """Respawn obstacles more than ``obstacle_respawn_behind`` behind the last learner."""
+        if not self.n_obstacles:
+            return
+        s = self.state
+        rear_x = s.x[:, : self.n_agents].amin(dim=1, keepdim=True)
+        left_behind = s.x[:, self.n_agents :] < rear_x - self.cfg.obstacle_respawn_behind
+        if bool(left_behind.any()):
+            self._place_obstacles(left_behind)
+
+    # ------------------------------------------------------------------------------ physics
+    def _advance(self, acceleration_step: Tensor, steering_step: Tensor) -> None:
+        """One physics substep of ``dt``: action rates, bicycle model, obstacles straight on."""
+        cfg, s, dt, n_agents = self.cfg, self.state, self.dt, self.n_agents
+        s.acceleration.add_(acceleration_step).clamp_(-cfg.max_acceleration, cfg.max_acceleration)
+        s.steering.add_(steering_step).clamp_(-self.max_steering, self.max_steering)
+        speed = s.speed[:, :n_agents]
+        new_speed = (speed + s.acceleration * dt).clamp_(0.0, cfg.max_speed)
+        distance = (speed + new_speed).mul_(0.5 * dt)  # exact for constant acceleration
+        speed.copy_(new_speed)
+        slip = torch.atan(torch.tan(s.steering).mul_(self.rear_to_cg / cfg.wheelbase))
+        heading = s.heading[:, :n_agents]
+        turn = distance * torch.sin(slip).div_(self.rear_to_cg)  # heading change this substep
+        chord_direction = heading + slip + 0.5 * turn
+        chord = distance.mul_(torch.sinc(turn / (2.0 * math.pi)))  # arc -> chord length
+        s.x[:, :n_agents].add_(chord * torch.cos(chord_direction))
+        s.y[:, :n_agents].add_(chord.mul_(torch.sin(chord_direction)))
+        heading.add_(turn)
+        if self.n_obstacles:
+            s.x[:, n_agents:].add_(s.speed[:, n_agents:] * dt)
+
+    def crashed_vehicles(self) -> Tensor:
+        """``[B, n_agents]`` bool, vehicle order: overlapping another vehicle or off the road."""
+        s, n_agents = self.state, self.n_agents
+        cos, sin = torch.cos(s.heading), torch.sin(s.heading)
+        cos_a, sin_a = cos[:, :n_agents, None], sin[:, :n_agents, None]
+        x_a, y_a = s.x[:, :n_agents], s.y[:, :n_agents]
+        overlap = rectangles_overlap(
+            s.x[:, None, :] - x_a[:, :, None],
+            s.y[:, None, :] - y_a[:, :, None],
+            cos_a,
+            sin_a,
+            cos[:, None, :],
+            sin[:, None, :],
+            self.half_length,
+            self.half_width,
+        )
+        hit = (overlap & self._not_self).any(dim=2)
+        lateral_extent = (
+            self.half_length * sin_a[..., 0].abs() + self.half_width * cos_a[..., 0].abs()
+        )
+        off_road = ((y_a - lateral_extent) < 0.0) | ((y_a + lateral_extent) > self.road_width)
+        return hit | off_road
+
+    # -------------------------------------------------------------------------- observation
+    def _update_roles(self) -> None:
+        """Role 0 = the learning vehicle furthest ahead (SPEC 5.4); ties to the lower index."""
+        x = self.state.x[:, : self.n_agents]
+        self.vehicle_of_role = torch.argsort(x, dim=1, descending=True, stable=True)
+        self.role_of_vehicle = torch.empty_like(self.vehicle_of_role).scatter_(
+            1, self.vehicle_of_role, self._agent_index
+        )
+
+    def _observe_vehicles(self) -> Tensor:
+        """Observation per learning vehicle, vehicle order: ``[B, n_agents, obs_dim]``."""
+        cfg, s, n_agents = self.cfg, self.state, self.n_agents
+        vx = s.speed * torch.cos(s.heading)
+        vy = s.speed * torch.sin(s.heading)
+        own = torch.stack(
+            (
+                s.acceleration / cfg.max_acceleration,
+                s.steering / self.max_steering,
+                s.x[:, :n_agents] / (cfg.max_speed * self.episode_seconds),
+                (s.y[:, :n_agents] - 0.5 * self.road_width) / (0.5 * self.road_width),
+                vx[:, :n_agents] / cfg.max_speed,
+                vy[:, :n_agents] / cfg.max_speed,
+            ),
+            dim=2,
+        )
+        # Relative features of every vehicle seen from every learning vehicle: [B, A, V, 4].
+        dx = s.x[:, None, :] - s.x[:, :n_agents, None]
+        dy = s.y[:, None, :] - s.y[:, :n_agents, None]
+        relative = torch.stack(
+            (
+                (dx / cfg.observation_range).clamp_(-1.0, 1.0),
+                dy / self.road_width,
+                (vx[:, None, :] - vx[:, :n_agents, None]) / cfg.max_speed,
+                (vy[:, None, :] - vy[:, :n_agents, None]) / cfg.max_speed,
+            ),
+            dim=3,
+        )
+        # Other learning vehicles in role order: the k-th other of p holds role k + (k >= role_p).
+        other_roles = self._other_slot + (self._other_slot >= self.role_of_vehicle[..., None])
+        columns = [self.vehicle_of_role.gather(1, other_roles.flatten(1)).view_as(other_roles)]
+        if cfg.n_observed_obstacles:
+            distance = dx[:, :, n_agents:].square() + dy[:, :, n_agents:].square()
+            nearest = distance.topk(cfg.n_observed_obstacles, dim=2, largest=False).indices
+            columns.append(nearest + n_agents)
+        index = torch.cat(columns, dim=2)  # [B, A, seen vehicles]
+        seen = relative.gather(2, index[..., None].expand(-1, -1, -1, self.RELATIVE_FEATURES))
+        return torch.cat((own, seen.flatten(2)), dim=2)
+
+    def _in_role_order(self, per_vehicle: Tensor, vehicle_of_role: Tensor) -> Tensor:
+        """Reorder ``[B, A, ...]`` from vehicle order to the role order ``vehicle_of_role``."""
+        index = vehicle_of_role.view(*vehicle_of_role.shape, *([1] * (per_vehicle.dim() - 2)))
+        return per_vehicle.gather(1, index.expand_as(per_vehicle))
+
+    def observe(self) -> list[Tensor]:
+        """The current observation per role, each ``[B, obs_dim]``."""
+        return list(self._in_role_order(self._observe_vehicles(), self.vehicle_of_role).unbind(1))
+
+    # ---------------------------------------------------------------------------- interface
+    def reset(self, seed: int | None = None) -> list[Tensor]:
+        if seed is not None:
+            self.seed(seed)
+        self._spawn(torch.ones(self.num_envs, dtype=torch.bool, device=self.device))
+        self._reset_counters()
+        self._update_roles()
+        return self.observe()
+
+    def step(self, actions: list[Tensor]) -> Step:
+        self.check_actions(actions)
+        cfg, s = self.cfg, self.state
+        role_actions = torch.stack(actions, dim=1).clamp(-1.0, 1.0)  # [B, A, 2], roles at t
+        vehicle_actions = self._in_role_order(role_actions, self.role_of_vehicle)
+        acceleration_step = vehicle_actions[..., 0] * (cfg.acceleration_rate * self.dt)
+        steering_step = vehicle_actions[..., 1] * (self.steering_rate * self.dt)
+        crashed = torch.zeros(self.num_envs, self.n_agents, dtype=torch.bool, device=self.device)
+        for _ in range(cfg.substeps):
+            self._advance(acceleration_step, steering_step)
+            crashed |= self.crashed_vehicles()
+        s.t += 1
+        forward_speed = s.speed[:, : self.n_agents] * torch.cos(s.heading[:, : self.n_agents])
+        speed_reward = (forward_speed / cfg.max_speed).clamp_(0.0, 1.0) - 1.0
+        reward_vehicle = torch.where(crashed, cfg.crash_penalty, speed_reward)
+        terminated = crashed.any(dim=1)
+        truncated = (s.t >= cfg.episode_length) & ~terminated
+        self._respawn_left_behind()
+
+        roles_at_t = self.vehicle_of_role
+        self._update_roles()
+        obs_vehicle = self._observe_vehicles()  # o_t+1 of every vehicle, before any reset
+        next_obs = self._in_role_order(obs_vehicle, roles_at_t)
+        next_role = self.role_of_vehicle.gather(1, roles_at_t)
+        reward = reward_vehicle.gather(1, roles_at_t)
+        crashed_by_role = crashed.gather(1, roles_at_t)
+        done = terminated | truncated
+        self._count(done, terminated, forward_speed)
+        if bool(done.any()):
+            self._spawn(done)
+            self._update_roles()
+            obs_vehicle = self._observe_vehicles()
+        obs = self._in_role_order(obs_vehicle, self.vehicle_of_role)
+        return Step(
+            obs=list(obs.unbind(1)),
+            next_obs=list(next_obs.unbind(1)),
+            reward=reward,
+            terminated=terminated,
+            truncated=truncated,
+            next_role=next_role,
+            info={"crashed": crashed_by_role},
+        )
+
+    # ---------------------------------------------------------------------- state and stats
+    def set_state(self, **values: Tensor | float) -> None:
+        """Overwrite state fields by hand (tests, scripted scenes); see :class:`HighwayState`.
+
+        Each value broadcasts to its field's shape, e.g. ``set_state(x=torch.tensor([[0., 8.]]))``
+        for one copy and two vehicles. Roles are recomputed from the new positions.
+        """
+        for name, value in values.items():
+            target = getattr(self.state, name)
+            target.copy_(torch.as_tensor(value, dtype=target.dtype, device=self.device))
+        self._update_roles()
+
+    def _reset_counters(self) -> None:
+        zero = torch.zeros((), device=self.device)
+        self._episodes, self._crashes = zero.clone(), zero.clone()
+        self._speed_sum, self._speed_samples = zero.clone(), zero.clone()
+
+    def _count(self, done: Tensor, terminated: Tensor, forward_speed: Tensor) -> None:
+        self._episodes += done.sum()
+        self._crashes += terminated.sum()
+        self._speed_sum += forward_speed.sum()
+        self._speed_samples += forward_speed.numel()
+
+    def evaluation_info(self) -> dict[str, Any]:
+        """Crash rate of the episodes ended and mean forward speed since the last reset()."""
+        episodes = float(self._episodes)
+        return {
+            "episodes": int(episodes),
+            "crash_rate": round(float(self._crashes) / episodes, 4) if episodes else None,
+            "mean_forward_speed": round(
+                float(self._speed_sum) / max(float(self._speed_samples), 1.0), 4
+            ),
+        }
+
+    def state_dict(self) -> dict[str, Any]:
+        state = super().state_dict()
+        state["highway"] = {f.name: getattr(self.state, f.name).clone() for f in fields(self.state)}
+        return state
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        super().load_state_dict(state)
+        self.set_state(**state["highway"])
+
+    # ------------------------------------------------------------------------------- render
+    def render(self, index: int = 0) -> np.ndarray:
+        """Top-down RGB image ``[H, W, 3]`` uint8 of copy ``index``, centred on its leader.
+
+        Road grey with white edges and dashed lane lines; the leader red, followers blue
+        (darker further down the hierarchy), obstacles yellow; each vehicle's front third is
+        darker to show its heading. Left road edge at the top.
+        """
+        cfg = self.cfg
+        x = self.state.x[index].cpu().numpy()
+        y = self.state.y[index].cpu().numpy()
+        heading = self.state.heading[index].cpu().numpy()
+        roles = self.role_of_vehicle[index].cpu().numpy()
+        scale, margin = cfg.render_pixels_per_metre, 2.0
+        x0 = x[: self.n_agents].max() - cfg.render_view_behind
+        width = int(round((cfg.render_view_behind + cfg.render_view_ahead) * scale))
+        height = int(round((self.road_width + 2 * margin) * scale))
+        world_x = x0 + (np.arange(width) + 0.5)[None, :] / scale
+        world_y = self.road_width + margin - (np.arange(height) + 0.5)[:, None] / scale
+        image = np.empty((height, width, 3), dtype=np.uint8)
+        image[:] = (60, 130, 60)  # grass
+        on_road = (world_y >= 0) & (world_y <= self.road_width)
+        image[on_road[:, 0]] = (90, 90, 90)
+        line = 0.12  # m, half width of painted lines
+        edges = (np.abs(world_y) < line) | (np.abs(world_y - self.road_width) < line)
+        image[edges[:, 0]] = (240, 240, 240)
+        boundaries = np.arange(1, cfg.n_lanes) * cfg.lane_width
+        lane_line = (np.abs(world_y[..., None] - boundaries) < line).any(axis=2)
+        dashes = (world_x % 6.0) < 3.0
+        image[lane_line & dashes] = (240, 240, 240)
+        for vehicle in range(self.n_vehicles):
+            c, s = math.cos(heading[vehicle]), math.sin(heading[vehicle])
+            along = (world_x - x[vehicle]) * c + (world_y - y[vehicle]) * s
+            across = (world_y - y[vehicle]) * c - (world_x - x[vehicle]) * s
+            body = (np.abs(along) < self.half_length) & (np.abs(across) < self.half_width)
+            colour = np.array(self._colour(vehicle, roles), dtype=np.float64)
+            image[body] = colour.astype(np.uint8)
+            image[body & (along > self.half_length / 3)] = (0.6 * colour).astype(np.uint8)
+        return image
+
+    def _colour(self, vehicle: int, roles: np.ndarray) -> tuple[int, int, int]:
+        if vehicle >= self.n_agents:
+            return (230, 200, 40)
+        role = int(roles[vehicle])
+        if role == 0:
+            return (220, 40, 40)
+        shade = 1.0 - 0.5 * (role - 1) / max(self.n_agents - 2, 1)
+        return (int(40 * shade), int(110 * shade), int(240 * shade))

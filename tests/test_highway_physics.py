@@ -1,0 +1,259 @@
+"""Physics of the highway env (SPEC 5.4) on hand-made states: motion, collisions, respawn."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from smarl.envs.highway import HighwayConfig, HighwayEnv, rectangles_overlap
+
+STEP_SECONDS = 0.25  # 9 substeps of 1/36 s
+
+
+def make_env(num_envs: int = 1, **overrides: object) -> HighwayEnv:
+    cfg = HighwayConfig(**{"n_agents": 1, "n_obstacles": 0, "n_observed_obstacles": 0, **overrides})
+    return HighwayEnv(cfg, num_envs)
+
+
+def drive(env: HighwayEnv, steps: int, accel: float = 0.0, steer: float = 0.0) -> None:
+    action = torch.tensor([[accel, steer]]).expand(env.num_envs, 2)
+    for _ in range(steps):
+        step = env.step([action] * env.n_agents)
+        assert not step.done.any(), "the scene was meant to stay on the road without crashing"
+
+
+def test_straight_driving_at_constant_speed() -> None:
+    env = make_env()
+    env.set_state(x=0.0, y=3.75, heading=0.0, speed=10.0, acceleration=0.0, steering=0.0)
+    drive(env, 4)
+    s = env.state
+    assert s.x.item() == pytest.approx(10.0, abs=1e-4)  # 1 s at 10 m/s
+    assert s.y.item() == pytest.approx(3.75, abs=1e-6)
+    assert s.speed.item() == pytest.approx(10.0) and s.heading.item() == 0.0
+
+
+def test_constant_acceleration_is_integrated_exactly() -> None:
+    env = make_env()
+    env.set_state(x=0.0, y=3.75, heading=0.0, speed=10.0, acceleration=2.0, steering=0.0)
+    drive(env, 4)
+    assert env.state.speed.item() == pytest.approx(12.0, abs=1e-4)
+    assert env.state.x.item() == pytest.approx(10.0 + 0.5 * 2.0, abs=1e-4)  # v t + a t^2 / 2
+
+
+def test_actions_are_rates_with_clipping() -> None:
+    env = make_env()
+    env.set_state(x=0.0, y=3.75, heading=0.0, speed=10.0, acceleration=0.0, steering=0.0)
+    env.step([torch.tensor([[1.0, -1.0]])])
+    assert env.state.acceleration.item() == pytest.approx(5.0 * STEP_SECONDS)  # 5 m/s^3
+    assert env.state.steering.item() == pytest.approx(-math.radians(30.0 * STEP_SECONDS))
+    env.set_state(acceleration=4.9, steering=math.radians(29.0), heading=0.0, y=3.75)
+    env.step([torch.tensor([[1.0, 1.0]])])
+    assert env.state.acceleration.item() == pytest.approx(5.0)
+    assert env.state.steering.item() == pytest.approx(math.radians(30.0))
+
+
+@pytest.mark.parametrize(
+    ("start_speed", "acceleration", "expected"), [(19.9, 5.0, 20.0), (0.1, -5.0, 0.0)]
+)
+def test_speed_is_clipped(start_speed: float, acceleration: float, expected: float) -> None:
+    env = make_env()
+    env.set_state(x=0.0, y=3.75, heading=0.0, speed=start_speed, acceleration=acceleration)
+    env.step([torch.zeros(1, 2)])
+    assert env.state.speed.item() == pytest.approx(expected)
+    assert env.state.x.item() >= 0.0  # no reversing
+
+
+@pytest.mark.parametrize("steering_deg", [10.0, -10.0, 25.0])
+def test_steering_follows_the_bicycle_models_circle(steering_deg: float) -> None:
+    """Constant speed and steering: the centre of gravity runs on a circle of radius l_r / sin b."""
+    env = make_env(n_lanes=12)  # a wide road so the arc stays on it
+    y0, speed, steps = 15.0, 8.0, 8
+    delta = math.radians(steering_deg)
+    env.set_state(x=0.0, y=y0, heading=0.0, speed=speed, acceleration=0.0, steering=delta)
+    drive(env, steps)
+    rear_to_cg, wheelbase = 2.0, 4.0
+    beta = math.atan(rear_to_cg / wheelbase * math.tan(delta))
+    omega = speed * math.sin(beta) / rear_to_cg
+    t = steps * STEP_SECONDS
+    x_expected = speed / omega * (math.sin(omega * t + beta) - math.sin(beta))
+    y_expected = y0 + speed / omega * (math.cos(beta) - math.cos(omega * t + beta))
+    assert env.state.heading.item() == pytest.approx(omega * t, abs=1e-5)
+    assert env.state.x.item() == pytest.approx(x_expected, abs=1e-3)
+    assert env.state.y.item() == pytest.approx(y_expected, abs=1e-3)
+    assert abs(env.state.y.item() - y0) > 1.0  # it really turned
+
+
+# ----------------------------------------------------------------------------- collisions
+def corners(x: float, y: float, heading: float, length: float = 4.5, width: float = 1.2):
+    c, s = math.cos(heading), math.sin(heading)
+    local = [(1, 1), (-1, 1), (-1, -1), (1, -1)]
+    return [
+        (x + c * u * length / 2 - s * v * width / 2, y + s * u * length / 2 + c * v * width / 2)
+        for u, v in local
+    ]
+
+
+def polygons_intersect(p: list, q: list) -> bool:
+    """Exact reference: convex polygons intersect iff an edge pair crosses or one contains
+    a vertex of the other (independent of the separating axis theorem)."""
+
+    def cross(o, a, b) -> float:
+        return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+
+    def inside(point, poly) -> bool:
+        signs = [cross(poly[i], poly[(i + 1) % 4], point) for i in range(4)]
+        return all(s > 0 for s in signs) or all(s < 0 for s in signs)
+
+    def segments_cross(a, b, c, d) -> bool:
+        return cross(a, b, c) * cross(a, b, d) < 0 and cross(c, d, a) * cross(c, d, b) < 0
+
+    edges_p = [(p[i], p[(i + 1) % 4]) for i in range(4)]
+    edges_q = [(q[i], q[(i + 1) % 4]) for i in range(4)]
+    return (
+        any(segments_cross(*e, *f) for e in edges_p for f in edges_q)
+        or any(inside(v, q) for v in p)
+        or any(inside(v, p) for v in q)
+    )
+
+
+def sat(a: tuple[float, float, float], b: tuple[float, float, float]) -> bool:
+    ha, hb = torch.tensor(a[2]), torch.tensor(b[2])
+    return bool(
+        rectangles_overlap(
+            torch.tensor(b[0] - a[0]),
+            torch.tensor(b[1] - a[1]),
+            torch.cos(ha),
+            torch.sin(ha),
+            torch.cos(hb),
+            torch.sin(hb),
+            2.25,
+            0.6,
+        )
+    )
+
+
+def test_separating_axis_theorem_matches_exact_polygon_test() -> None:
+    rng = np.random.default_rng(0)
+    checked = hits = 0
+    for _ in range(3000):
+        a = (0.0, 0.0, rng.uniform(-math.pi, math.pi))
+        b = (rng.uniform(-6, 6), rng.uniform(-4, 4), rng.uniform(-math.pi, math.pi))
+        expected = polygons_intersect(corners(*a), corners(*b))
+        assert sat(a, b) == expected, (a, b)
+        checked += 1
+        hits += expected
+    assert 0.2 * checked < hits < 0.8 * checked  # both outcomes were exercised
+
+
+def scene(**state: object) -> HighwayEnv:
+    env = make_env(n_agents=1, n_obstacles=1, n_observed_obstacles=1)
+    env.set_state(**{"heading": 0.0, "speed": 10.0, **state})
+    return env
+
+
+@pytest.mark.parametrize(("gap", "hit"), [(4.4, True), (4.6, False)])
+def test_rear_end_and_near_miss(gap: float, hit: bool) -> None:
+    env = scene(x=torch.tensor([[0.0, gap]]), y=1.25)  # 4.5 m long cars in the same lane
+    assert env.crashed_vehicles().item() is hit
+
+
+def test_side_swipe_of_a_turned_car() -> None:
+    """Side by side in adjacent lanes; turned by 0.2 rad the car's corner reaches the other."""
+    y = torch.tensor([[1.25, 2.85]])
+    assert not scene(x=0.0, y=y).crashed_vehicles().item()
+    turned = scene(x=0.0, y=y, heading=torch.tensor([[0.2, 0.0]]))
+    assert turned.crashed_vehicles().item()
+
+
+@pytest.mark.parametrize(("corner_distance", "hit"), [(0.7, False), (0.5, True)])
+def test_near_miss_where_only_a_rotated_axis_separates(corner_distance: float, hit: bool) -> None:
+    """Bounding boxes overlap, but B's corner stays ``corner_distance`` from the centre line of
+    a 45-degree car A whose side is 0.6 m from that line: only A's own axis separates them."""
+    normal = corner_distance / math.sqrt(2.0)
+    a = (0.0, 0.0, math.pi / 4)
+    b = (0.5 + normal + 2.25, 0.5 - normal - 0.6, 0.0)  # B's upper-left corner at that distance
+    assert polygons_intersect(corners(*a), corners(*b)) is hit
+    env = scene(
+        x=torch.tensor([[a[0], b[0]]]),
+        y=torch.tensor([[a[1] + 4.0, b[1] + 4.0]]),
+        heading=torch.tensor([[a[2], b[2]]]),
+    )
+    assert env.crashed_vehicles().item() is hit
+
+
+@pytest.mark.parametrize(
+    ("y", "heading", "off_road"),
+    [
+        (0.65, 0.0, False),
+        (0.55, 0.0, True),
+        (0.65, 0.1, True),
+        (6.85, 0.0, False),
+        (6.95, 0.0, True),
+    ],
+)
+def test_leaving_the_road(y: float, heading: float, off_road: bool) -> None:
+    env = make_env()  # 3 lanes of 2.5 m: the road spans y in [0, 7.5]; cars are 1.2 m wide
+    env.set_state(x=0.0, y=y, heading=heading)
+    assert env.crashed_vehicles().item() is off_road
+
+
+def test_collision_ends_the_episode_with_the_penalty() -> None:
+    env = make_env(n_agents=2, n_obstacles=1, n_observed_obstacles=1)
+    # vehicle 0 rear-ends the obstacle (vehicle 2); vehicle 1 drives alone in lane 2.
+    env.set_state(
+        x=torch.tensor([[0.0, -20.0, 6.0]]),
+        y=torch.tensor([[1.25, 6.25, 1.25]]),
+        heading=0.0,
+        speed=torch.tensor([[20.0, 10.0, 5.0]]),
+        acceleration=0.0,
+        steering=0.0,
+    )
+    step = env.step([torch.zeros(1, 2)] * 2)
+    assert step.terminated.item() and not step.truncated.item()
+    leader_progress = step.next_obs[0][0, 2].item() * 20.0 * 60.0
+    assert leader_progress > 4.0  # next_obs shows the crash scene, before the reset
+    assert step.reward[0, 0].item() == -250.0  # role 0 = vehicle 0, the one that crashed
+    assert step.reward[0, 1].item() == pytest.approx(10.0 / 20.0 - 1.0)
+    assert step.info["crashed"].tolist() == [[True, False]]
+    assert env.state.t.item() == 0 and env.state.x[0, :2].max().item() < 10.0  # reset
+
+
+def test_side_swipe_between_learning_vehicles_punishes_both() -> None:
+    env = make_env(n_agents=2)
+    env.set_state(
+        x=torch.tensor([[0.0, 0.5]]),
+        y=torch.tensor([[1.25, 3.75]]),
+        heading=0.0,
+        speed=10.0,
+        acceleration=0.0,
+        steering=0.0,
+    )
+    steer_left = torch.tensor([[0.0, 1.0]])  # the follower (vehicle 0) steers into the leader
+    for _ in range(12):
+        step = env.step([torch.zeros(1, 2), steer_left])
+        if step.done.item():
+            break
+    assert step.terminated.item()
+    assert step.reward.tolist() == [[-250.0, -250.0]]
+
+
+def test_obstacles_left_behind_are_respawned_ahead() -> None:
+    env = make_env(n_agents=1, n_obstacles=2, n_observed_obstacles=2)
+    env.set_state(
+        x=torch.tensor([[100.0, 75.0, 85.0]]),
+        y=torch.tensor([[3.75, 1.25, 6.25]]),
+        heading=0.0,
+        speed=torch.tensor([[10.0, 6.0, 6.0]]),
+        acceleration=0.0,
+        steering=0.0,
+    )
+    env.step([torch.zeros(1, 2)])
+    leader_x = 102.5
+    x, y, speed = env.state.x[0], env.state.y[0], env.state.speed[0]
+    assert leader_x + 70.0 <= x[1].item() <= leader_x + 100.0  # was 26.5 m behind: respawned
+    assert 5.0 <= speed[1].item() <= 7.0
+    assert (y[1].item() / 2.5) % 1.0 == pytest.approx(0.5)  # easy: centred in a lane
+    assert x[2].item() == pytest.approx(85.0 + 6.0 * STEP_SECONDS)  # 16.5 m behind: kept
