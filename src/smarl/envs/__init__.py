@@ -1,5 +1,6 @@
 """Batched environments. Importing this package registers every built-in env."""
 
+import smarl.envs.particle  # noqa: F401
 from smarl.envs import highway, highway_reference, market  # noqa: F401
 from smarl.envs import particle  # noqa: F401
 from smarl.envs.base import BatchedEnv, EnvSpec, Step

@@ -1,0 +1,11 @@
+# Keep-away (SPEC 5.3): MPE simple_push physics, the lone agent leads (level 0), adversaries follow.
+defaults:
+  - keep_away_schema
+  - _self_
+
+name: keep_away
+num_adversaries: 2   # followers, level 1 (rewards not shared)
+num_landmarks: 2     # one of them is the target each episode
+episode_length: 75   # steps, then truncation
+reference: false     # true: mpe2's unmodified observations (parity test only; 2 landmarks)
+dtype: float32
