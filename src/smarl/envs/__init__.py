@@ -2,7 +2,6 @@
 
 import smarl.envs.particle  # noqa: F401
 from smarl.envs import highway, highway_reference, market  # noqa: F401
-from smarl.envs import particle  # noqa: F401
 from smarl.envs.base import BatchedEnv, EnvSpec, Step
 
 __all__ = ["BatchedEnv", "EnvSpec", "Step"]
