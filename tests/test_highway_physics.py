@@ -66,7 +66,7 @@ def test_speed_is_clipped(start_speed: float, acceleration: float, expected: flo
     assert env.state.x.item() >= 0.0  # no reversing
 
 
-@pytest.mark.parametrize("steering_deg", [10.0, -10.0, 25.0])
+@pytest.mark.parametrize("steering_deg", [10.0, -10.0, 25.0, 30.0])
 def test_steering_follows_the_bicycle_models_circle(steering_deg: float) -> None:
     """Constant speed and steering: the centre of gravity runs on a circle of radius l_r / sin b."""
     env = make_env(n_lanes=12)  # a wide road so the arc stays on it
@@ -81,8 +81,9 @@ def test_steering_follows_the_bicycle_models_circle(steering_deg: float) -> None
     x_expected = speed / omega * (math.sin(omega * t + beta) - math.sin(beta))
     y_expected = y0 + speed / omega * (math.cos(beta) - math.cos(omega * t + beta))
     assert env.state.heading.item() == pytest.approx(omega * t, abs=1e-5)
-    assert env.state.x.item() == pytest.approx(x_expected, abs=1e-3)
-    assert env.state.y.item() == pytest.approx(y_expected, abs=1e-3)
+    # Exact arc integration: only float32 rounding remains (~1e-5 m after 16 m).
+    assert env.state.x.item() == pytest.approx(x_expected, abs=3e-5)
+    assert env.state.y.item() == pytest.approx(y_expected, abs=3e-5)
     assert abs(env.state.y.item() - y0) > 1.0  # it really turned
 
 

@@ -1,0 +1,210 @@
+"""Highway env level (SPEC 1, 5.4): position-based roles, the step contract of base.py,
+easy vs hard, episodes, configs, render and the benchmark reference."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+import torch
+from hydra import compose, initialize_config_dir
+from omegaconf import OmegaConf
+
+from smarl.envs.highway import HighwayConfig, HighwayEnv
+from smarl.registry import BENCH_REFERENCES, ENVS
+
+CONF = Path(__file__).resolve().parents[1] / "conf"
+ACCEL_PER_STEP = 5.0 * 0.25  # m/s^2 gained in one step at action a0 = 1
+OWN_ACCEL, OWN_PROGRESS, OWN_VX = 0, 2, 4  # own-feature columns of an observation
+OTHERS_DX = 6  # relative x of the first other learning vehicle; the next one 4 columns later
+
+
+def make_env(num_envs: int = 1, **overrides: object) -> HighwayEnv:
+    return HighwayEnv(HighwayConfig(**overrides), num_envs)
+
+
+def test_spec_is_role_based_with_one_level_per_role() -> None:
+    env = make_env(4, n_agents=3, n_obstacles=4, n_observed_obstacles=2)
+    assert env.spec.role_based and env.spec.levels == (0, 1, 2)
+    assert env.spec.names == ("leader", "follower_1", "follower_2")
+    assert env.spec.obs_dims == (6 + 4 * 2 + 4 * 2,) * 3 and env.spec.act_dims == (2, 2, 2)
+    obs = env.reset(seed=0)
+    assert [o.shape for o in obs] == [(4, 22)] * 3
+
+
+def test_overtake_swaps_roles() -> None:
+    """Vehicle 1 leads; vehicle 0, faster, overtakes it in another lane during the step."""
+    env = make_env(n_obstacles=0, n_observed_obstacles=0)
+    env.set_state(
+        x=torch.tensor([[0.0, 3.0]]),
+        y=torch.tensor([[1.25, 6.25]]),
+        heading=0.0,
+        speed=torch.tensor([[20.0, 5.0]]),
+        acceleration=0.0,
+        steering=0.0,
+    )
+    assert env.vehicle_of_role.tolist() == [[1, 0]]
+    leader_action = torch.tensor([[1.0, 0.0]])  # role 0 (vehicle 1) speeds up
+    follower_action = torch.tensor([[-1.0, 0.0]])  # role 1 (vehicle 0) brakes a little
+    step = env.step([leader_action, follower_action])
+    assert not step.done.any()
+    assert env.vehicle_of_role.tolist() == [[0, 1]]  # vehicle 0 is ahead now
+    assert step.next_role.tolist() == [[1, 0]]  # the old leader follows, the old follower leads
+    # Actions went to the vehicles holding the roles at t ...
+    assert env.state.acceleration[0].tolist() == pytest.approx([-ACCEL_PER_STEP, ACCEL_PER_STEP])
+    # ... and reward / next_obs describe those same vehicles, in role order at t.
+    assert step.next_obs[0][0, OWN_ACCEL].item() == pytest.approx(ACCEL_PER_STEP / 5.0)
+    assert step.next_obs[1][0, OWN_ACCEL].item() == pytest.approx(-ACCEL_PER_STEP / 5.0)
+    assert step.reward[0, 0].item() == pytest.approx(
+        env.state.speed[0, 1].item() / 20.0 - 1.0, abs=1e-6
+    )
+    assert step.reward[0, 1].item() == pytest.approx(
+        env.state.speed[0, 0].item() / 20.0 - 1.0, abs=1e-6
+    )
+    # obs is in role order at t+1: the new leader (vehicle 0) first.
+    assert torch.equal(step.obs[0], step.next_obs[1]) and torch.equal(step.obs[1], step.next_obs[0])
+    # The new leader sees the other learning vehicle behind it, the new follower ahead of it.
+    assert step.obs[0][0, OTHERS_DX].item() < 0.0 < step.obs[1][0, OTHERS_DX].item()
+
+
+@pytest.mark.parametrize("n_agents", [2, 3])
+def test_step_contract_holds_in_random_rollouts(n_agents: int) -> None:
+    """For every step and copy: actions, reward, next_obs, next_role and obs all describe
+    the physical vehicles base.py says they describe."""
+    env = make_env(64, n_agents=n_agents, obstacle_offset=0.65)
+    generator = torch.Generator().manual_seed(0)
+    obs = env.reset(seed=1)
+    swaps = resets = 0
+    for _ in range(120):
+        # Mostly straight driving with random throttle, so there are overtakes before crashes.
+        actions = [
+            torch.stack((torch.rand(64, generator=generator) * 2 - 1, torch.zeros(64)), dim=1)
+            for _ in range(n_agents)
+        ]
+        step = env.step(actions)
+        alive = ~step.done
+        for k in range(n_agents):
+            # The acceleration state of role k's vehicle moved by its own action only.
+            expected = (obs[k][:, OWN_ACCEL] + actions[k][:, 0] * ACCEL_PER_STEP / 5.0).clamp(
+                -1.0, 1.0
+            )
+            torch.testing.assert_close(step.next_obs[k][:, OWN_ACCEL], expected)
+            speed_reward = step.next_obs[k][:, OWN_VX].clamp(0.0, 1.0) - 1.0
+            crashed = step.info["crashed"][:, k]
+            torch.testing.assert_close(
+                step.reward[crashed, k], torch.full_like(step.reward[crashed, k], -250.0)
+            )
+            torch.testing.assert_close(step.reward[~crashed, k], speed_reward[~crashed])
+        # next_role is a permutation; obs[next_role[k]] is next_obs[k] unless the copy reset.
+        assert torch.equal(step.next_role.sort(dim=1).values, env._agent_index)
+        for k in range(n_agents):
+            rows = alive.nonzero().squeeze(1)
+            reordered = torch.stack(step.obs, dim=1)[rows, step.next_role[rows, k]]
+            assert torch.equal(reordered, step.next_obs[k][rows])
+        # Role order at t+1 = order of positions; each obs lists the others in role order.
+        progress = torch.stack([o[:, OWN_PROGRESS] for o in step.obs], dim=1)
+        assert (progress[:, :-1] >= progress[:, 1:]).all()
+        x = progress * (20.0 * 60.0)  # progress = x / (max_speed * episode seconds)
+        for k, o in enumerate(step.obs):
+            others = [j for j in range(n_agents) if j != k]
+            expected_dx = ((x[:, others] - x[:, k : k + 1]) / 100.0).clamp(-1.0, 1.0)
+            others_dx = o[:, OTHERS_DX : OTHERS_DX + 4 * (n_agents - 1) : 4]
+            torch.testing.assert_close(others_dx, expected_dx, atol=1e-4, rtol=0.0)
+        swaps += int((step.next_role != env._agent_index)[alive].any(dim=1).sum())
+        resets += int(step.done.sum())
+        obs = step.obs
+    assert swaps > 20 and resets > 0
+
+
+def test_episode_is_truncated_after_240_steps_and_reset() -> None:
+    env = make_env(2, n_obstacles=0, n_observed_obstacles=0)
+    env.set_state(
+        x=torch.tensor([[0.0, 5.0]]),
+        y=torch.tensor([[1.25, 6.25]]),
+        heading=0.0,
+        speed=10.0,
+        acceleration=0.0,
+        steering=0.0,
+        t=0,
+    )
+    straight = [torch.zeros(2, 2)] * 2
+    for _ in range(239):
+        assert not env.step(straight).done.any()
+    step = env.step(straight)
+    assert step.truncated.all() and not step.terminated.any()
+    assert step.next_obs[0][:, OWN_PROGRESS].mul(20.0 * 60.0).min().item() > 600.0
+    assert torch.stack(step.obs)[..., OWN_PROGRESS].max().item() < 0.01  # fresh episode
+    assert env.state.t.tolist() == [0, 0]
+
+
+def lane_offsets(env: HighwayEnv) -> torch.Tensor:
+    y = env.state.y[:, env.n_agents :]
+    return (y / 2.5 - (y / 2.5).floor() - 0.5) * 2.5
+
+
+def test_easy_obstacles_are_centred_and_hard_ones_offset() -> None:
+    easy = ENVS.build("highway_easy", HighwayConfig(name="highway_easy"), 256)
+    hard = ENVS.build("highway_hard", HighwayConfig(name="highway_hard", obstacle_offset=0.65), 256)
+    for env in (easy, hard):
+        env.reset(seed=0)
+    offsets = {"easy": [lane_offsets(easy)], "hard": [lane_offsets(hard)]}
+    # Respawned obstacles too: drive on until many obstacles have been left behind.
+    full_speed = [torch.tensor([[1.0, 0.0]]).expand(256, 2)] * 2
+    for _ in range(40):
+        easy.step(full_speed)
+        hard.step(full_speed)
+    offsets["easy"].append(lane_offsets(easy))
+    offsets["hard"].append(lane_offsets(hard))
+    for easy_offset, hard_offset in zip(offsets["easy"], offsets["hard"], strict=True):
+        assert easy_offset.abs().max().item() < 1e-5
+        assert hard_offset.abs().max().item() <= 0.65 + 1e-5
+        assert hard_offset.abs().mean().item() > 0.2 and hard_offset.abs().max().item() > 0.55
+    with pytest.raises(ValueError, match="obstacle_offset"):
+        make_env(obstacle_offset=0.7)  # would push a 1.2 m obstacle out of its 2.5 m lane
+
+
+def test_reset_is_seeded_and_state_dict_restores_the_env() -> None:
+    env = make_env(8, obstacle_offset=0.3)
+    first = torch.stack(env.reset(seed=5))
+    assert torch.equal(first, torch.stack(env.reset(seed=5)))
+    assert not torch.equal(first, torch.stack(env.reset(seed=6)))
+    saved = env.state_dict()
+    actions = [torch.full((8, 2), 0.5)] * 2
+    a = torch.stack(env.step(actions).obs)
+    env.load_state_dict(saved)
+    assert torch.equal(a, torch.stack(env.step(actions).obs))
+
+
+@pytest.mark.parametrize(("name", "offset"), [("highway_easy", 0.0), ("highway_hard", 0.65)])
+def test_yaml_configs_compose_against_the_schema(name: str, offset: float) -> None:
+    with initialize_config_dir(config_dir=str(CONF), version_base=None):
+        cfg = compose(overrides=[f"+env={name}"])
+        with pytest.raises(Exception, match="lane_widht"):
+            compose(overrides=[f"+env={name}", "env.lane_widht=3"])
+    env_cfg = OmegaConf.to_object(cfg.env)
+    assert isinstance(env_cfg, HighwayConfig) and env_cfg.obstacle_offset == offset
+    env = ENVS.build(env_cfg.name, env_cfg, 2)
+    assert isinstance(env, HighwayEnv) and env.spec.n_roles == 2
+
+
+def test_render_draws_road_and_vehicles_by_role() -> None:
+    env = make_env(n_obstacles=1, n_observed_obstacles=1)
+    env.set_state(
+        x=torch.tensor([[0.0, 10.0, 40.0]]), y=torch.tensor([[1.25, 3.75, 6.25]]), heading=0.0
+    )
+    image = env.render(0)
+    assert image.dtype.name == "uint8" and image.ndim == 3 and image.shape[2] == 3
+    leader = (image == (220, 40, 40)).all(axis=2)
+    follower = (image == (40, 110, 240)).all(axis=2)
+    obstacle = (image == (230, 200, 40)).all(axis=2)
+    assert leader.any() and follower.any() and obstacle.any()
+    columns = image.shape[1]
+    # The leader (vehicle 1, 10 m ahead of vehicle 0) is drawn right of the follower.
+    assert leader.nonzero()[1].mean() > follower.nonzero()[1].mean() + 0.05 * columns
+    assert leader.nonzero()[0].mean() < follower.nonzero()[0].mean()  # higher lane: nearer top
+
+
+def test_highway_env_reference_is_registered_and_runs() -> None:
+    reference = BENCH_REFERENCES.get("highway-env")
+    pytest.importorskip("highway_env")
+    assert reference("highway_easy", 1, 3, 0) > 0.0
