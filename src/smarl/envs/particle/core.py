@@ -271,6 +271,18 @@ class ParticleEnv(BatchedEnv):
         ``[B, n_landmarks, 2]``; ``task_state``: the task's extra state (e.g. ``goal``).
         The episode clock is not changed.
         """
+        batch, n = self.num_envs, self.n_agents
+        shapes = {
+            "agent_pos": (agent_pos, (batch, n, 2)),
+            "landmark_pos": (landmark_pos, (batch, self.n_landmarks, 2)),
+        }
+        if agent_vel is not None:
+            shapes["agent_vel"] = (agent_vel, (batch, n, 2))
+        for what, (value, shape) in shapes.items():
+            if tuple(value.shape) != shape:
+                raise ValueError(
+                    f"set_state: {what} has shape {tuple(value.shape)}, expected {shape}"
+                )
         as_state = {"dtype": self.dtype, "device": self.device}
         self.pos = torch.cat([agent_pos.to(**as_state), landmark_pos.to(**as_state)], dim=1)
         self.vel = (
