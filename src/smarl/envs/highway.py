@@ -51,8 +51,8 @@ lies in about ``[-1, 1]``:
   vx / max_speed, vy / max_speed;
 * every other learning vehicle, in role order (4 each): relative x / observation_range (clipped to
   [-1, 1]), relative y / road width, relative vx and vy / max_speed;
-* the ``n_observed_obstacles`` nearest obstacles (Euclidean distance), nearest first, same 4
-  relative values.
+* the ``min(n_observed_obstacles, n_obstacles)`` nearest obstacles (Euclidean distance),
+  nearest first, same 4 relative values.
 
 Vehicle size: the thesis says easy obstacles, centred in their lanes, let agents "travel between
 the lanes" and hard ones (random lateral offset) do not. With 2.5 m lanes that needs vehicles
@@ -83,7 +83,7 @@ class HighwayConfig(EnvConfig):
     name: str = "highway"
     n_agents: int = 2  # learning vehicles; roles 0 (leader) .. n_agents - 1
     n_obstacles: int = 3  # obstacle vehicles (not trained)
-    n_observed_obstacles: int = 3  # nearest obstacles in each observation (<= n_obstacles)
+    n_observed_obstacles: int = 3  # nearest obstacles per observation (at most n_obstacles)
     n_lanes: int = 3
     lane_width: float = 2.5  # m
     vehicle_length: float = 4.5  # m (our choice, see the module docstring)
@@ -182,6 +182,7 @@ class HighwayEnv(BatchedEnv):
         n_agents, n_obstacles = cfg.n_agents, cfg.n_obstacles
         self.n_agents, self.n_obstacles = n_agents, n_obstacles
         self.n_vehicles = n_agents + n_obstacles
+        self.n_observed_obstacles = min(cfg.n_observed_obstacles, n_obstacles)
         self.dt = 1.0 / cfg.physics_hz
         self.road_width = cfg.n_lanes * cfg.lane_width
         self.half_length = 0.5 * cfg.vehicle_length
@@ -193,7 +194,7 @@ class HighwayEnv(BatchedEnv):
         obs_dim = (
             self.OWN_FEATURES
             + self.RELATIVE_FEATURES * (n_agents - 1)
-            + self.RELATIVE_FEATURES * cfg.n_observed_obstacles
+            + self.RELATIVE_FEATURES * self.n_observed_obstacles
         )
         self.spec = EnvSpec(
             obs_dims=(obs_dim,) * n_agents,
@@ -230,8 +231,8 @@ class HighwayEnv(BatchedEnv):
         problems = []
         if cfg.n_agents < 1 or cfg.n_obstacles < 0:
             problems.append("need n_agents >= 1 and n_obstacles >= 0")
-        if not 0 <= cfg.n_observed_obstacles <= cfg.n_obstacles:
-            problems.append("n_observed_obstacles must lie in [0, n_obstacles]")
+        if cfg.n_observed_obstacles < 0:
+            problems.append("n_observed_obstacles must be >= 0")
         if cfg.vehicle_width >= cfg.lane_width:
             problems.append("vehicle_width must be below lane_width")
         max_offset = 0.5 * (cfg.lane_width - cfg.vehicle_width)
@@ -395,9 +396,9 @@ class HighwayEnv(BatchedEnv):
         # Other learning vehicles in role order: the k-th other of p holds role k + (k >= role_p).
         other_roles = self._other_slot + (self._other_slot >= self.role_of_vehicle[..., None])
         columns = [self.vehicle_of_role.gather(1, other_roles.flatten(1)).view_as(other_roles)]
-        if cfg.n_observed_obstacles:
+        if self.n_observed_obstacles:
             distance = dx[:, :, n_agents:].square() + dy[:, :, n_agents:].square()
-            nearest = distance.topk(cfg.n_observed_obstacles, dim=2, largest=False).indices
+            nearest = distance.topk(self.n_observed_obstacles, dim=2, largest=False).indices
             columns.append(nearest + n_agents)
         index = torch.cat(columns, dim=2)  # [B, A, seen vehicles]
         seen = relative.gather(2, index[..., None].expand(-1, -1, -1, self.RELATIVE_FEATURES))
