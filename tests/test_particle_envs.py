@@ -120,13 +120,16 @@ def test_predator_prey_spec_follows_the_counts() -> None:
 
 
 KEEP_AWAY_POS = [[0.0, 0.0], [0.3, 0.0], [-0.2, 0.1]]  # agent, adversary_0, adversary_1
-LANDMARKS = [[0.5, 0.5], [-0.5, 0.0]]
+TARGET, OTHER_LANDMARK = [-0.5, 0.0], [0.5, 0.5]
 
 
 def placed_keep_away(**settings) -> tuple[KeepAwayEnv, list[torch.Tensor]]:
+    """Thesis mode: the target is landmark 0. Reference mode: landmark 1 (mpe2 draws it)."""
     env = keep_away(**settings)
     agents = t(KEEP_AWAY_POS[: env.n_agents])
-    obs = env.set_state(agents, t(LANDMARKS), goal=torch.tensor([1]))
+    goal = 1 if env.cfg.reference else 0
+    landmarks = [OTHER_LANDMARK, TARGET] if goal else [TARGET, OTHER_LANDMARK]
+    obs = env.set_state(agents, t(landmarks), goal=torch.tensor([goal]))
     return env, obs
 
 
@@ -166,6 +169,17 @@ def test_keep_away_reference_observations_are_mpe2s() -> None:
     np.testing.assert_allclose(obs[1][0].numpy(), adversary, atol=1e-12)
 
 
+def test_keep_away_thesis_mode_keeps_the_target_at_landmark_0() -> None:
+    env = KeepAwayEnv(KeepAwayConfig(), num_envs=64)
+    env.reset(seed=0)
+    assert (env.goal == 0).all()
+    with pytest.raises(ValueError, match="landmark 0"):
+        env.set_state(env.pos[:, :3], env.pos[:, 3:], goal=torch.ones(64, dtype=torch.long))
+    reference = KeepAwayEnv(KeepAwayConfig(reference=True), num_envs=64)
+    reference.reset(seed=0)
+    assert set(reference.goal.tolist()) == {0, 1}  # mpe2 draws the target
+
+
 def test_keep_away_reference_needs_two_landmarks() -> None:
     with pytest.raises(ConfigError, match="2 landmarks"):
         keep_away(reference=True, num_landmarks=3)
@@ -203,9 +217,7 @@ def test_speed_caps() -> None:
     speed = env.vel[0].norm(dim=-1)
     assert torch.allclose(speed, torch.tensor([1.3, 1.0, 1.0, 1.0], **F64))
     push = keep_away()  # simple_push has no cap: terminal speed 5 * 0.1 / 0.25 = 2
-    push.set_state(
-        t([[-50.0, 0.0], [0.0, 20.0], [0.0, 40.0]]), t(LANDMARKS), goal=torch.tensor([0])
-    )
+    push.set_state(t([[-50.0, 0.0], [0.0, 20.0], [0.0, 40.0]]), t([TARGET, OTHER_LANDMARK]))
     for _ in range(30):
         push.step([torch.tensor([[1.0, 0.0]])] * 3)
     assert (push.vel[0].norm(dim=-1) > 1.9).all()

@@ -38,6 +38,7 @@ DAMPING = 0.25  # fraction of velocity lost per step
 CONTACT_FORCE = 1e2
 CONTACT_MARGIN = 1e-3  # softness k of the contact penetration
 MASS = 1.0  # every mpe2 entity has initial_mass 1
+PENETRATION_FLOOR = 40.0  # see soft_penetration
 
 DTYPES = {"float32": torch.float32, "float64": torch.float64}
 
@@ -47,6 +48,18 @@ def resolve_dtype(name: str) -> torch.dtype:
     if name not in DTYPES:
         raise ConfigError(f"env.dtype must be one of {sorted(DTYPES)}, got {name!r}")
     return DTYPES[name]
+
+
+def soft_penetration(x: Tensor) -> Tensor:
+    """``logaddexp(0, x)`` as in mpe2's contact model, computed as
+    ``max(x, 0) + log(1 + exp(-min(|x|, PENETRATION_FLOOR)))``.
+
+    Equal to ``logaddexp`` within one rounding of ``1`` (the clamp drops terms below
+    ``exp(-40) = 4e-18``); written out because torch's CPU ``log1p``/``logaddexp`` kernels are
+    several times slower than ``exp`` and ``log``, and ``exp`` of very negative numbers hits the
+    slow denormal range.
+    """
+    return x.clamp(min=0.0) + (-x.abs().clamp(max=PENETRATION_FLOOR)).exp().add(1.0).log()
 
 
 def boundary_penalty(x: Tensor) -> Tensor:
@@ -65,44 +78,64 @@ def boundary_penalty(x: Tensor) -> Tensor:
 class Geometry:
     """Pairwise geometry of all copies at one instant, shared by forces, rewards, observations.
 
-    ``delta[b, i, j] = p_i - p_j`` for agent ``i`` and entity ``j`` (agents, then landmarks),
-    ``[B, n_agents, n_entities, 2]``; ``dist`` its Euclidean norm, ``[B, n_agents, n_entities]``.
-    The position of entity ``j`` relative to agent ``i`` is ``-delta[b, i, j]``.
+    ``offset[b, i, j] = p_j - p_i``: where entity ``j`` (agents, then landmarks) is seen from
+    agent ``i``, ``[B, n_agents, n_entities, 2]``; ``dist`` its Euclidean norm,
+    ``[B, n_agents, n_entities]``.
     """
 
-    delta: Tensor
+    offset: Tensor
     dist: Tensor
 
 
 @dataclass(frozen=True)
 class ObservationGroup:
-    """Agents (a contiguous role slice) whose observations share one layout.
+    """Agents (a contiguous role slice) whose observations share one layout:
+    ``[own vel, own pos (optional), relative positions of entities, velocities of agents]``.
 
-    ``others[r]`` lists, for the ``r``-th member, the other agents whose relative positions it
-    sees (in observation order); ``velocities[r]`` the agents whose velocities it sees. Index
-    tensors let one gather build the observations of the whole group in every copy.
+    ``entities`` holds flat indices ``i * n_entities + j`` into ``offset`` viewed as
+    ``[B, n_agents * n_entities, 2]``, ``velocities`` agent indices into ``vel``, each the
+    members' rows one after another, so one ``index_select`` gathers a part for the whole
+    group in every copy.
     """
 
     members: slice
-    rows: Tensor  # [m, 1] long: 0..m-1, pairs each member with its row of ``others``
-    others: Tensor  # [m, k_pos] long
-    velocities: Tensor  # [m, k_vel] long
+    own_position: bool
+    entities: Tensor  # [m * k_entities] long
+    velocities: Tensor  # [m * k_velocities] long
+    obs_dim: int
+
+    @property
+    def size(self) -> int:
+        return self.members.stop - self.members.start
 
 
 def observation_group(
-    members: range, order: Sequence[int], sees_velocity_of: Sequence[int], device: torch.device
+    members: range,
+    n_landmarks: int,
+    agent_order: Sequence[int],
+    sees_velocity_of: Sequence[int],
+    own_position: bool,
+    device: torch.device,
 ) -> ObservationGroup:
-    """Build an :class:`ObservationGroup`: each member sees every other agent, listed in
-    ``order``, and the velocities of the others that are in ``sees_velocity_of``."""
-    others = [[j for j in order if j != i] for i in members]
-    velocities = [[j for j in row if j in set(sees_velocity_of)] for row in others]
+    """Each member sees its velocity, optionally its position, every landmark (index order),
+    every other agent (listed in ``agent_order``), and the velocities of the other agents that
+    are in ``sees_velocity_of`` (same order)."""
+    n_agents = len(agent_order)
+    n_entities = n_agents + n_landmarks
+    entities, velocities = [], []
+    for i in members:
+        others = [j for j in agent_order if j != i]
+        landmarks = range(n_agents, n_entities)
+        entities += [i * n_entities + j for j in (*landmarks, *others)]
+        velocities += [j for j in others if j in set(sees_velocity_of)]
+    as_index = {"dtype": torch.long, "device": device}
+    m = len(members)
     return ObservationGroup(
         members=slice(members.start, members.stop),
-        rows=torch.arange(len(members), device=device).unsqueeze(1),
-        others=torch.tensor(others, dtype=torch.long, device=device).reshape(len(members), -1),
-        velocities=torch.tensor(velocities, dtype=torch.long, device=device).reshape(
-            len(members), -1
-        ),
+        own_position=own_position,
+        entities=torch.tensor(entities, **as_index),
+        velocities=torch.tensor(velocities, **as_index),
+        obs_dim=2 + 2 * own_position + 2 * (len(entities) + len(velocities)) // max(m, 1),
     )
 
 
@@ -142,9 +175,8 @@ class ParticleEnv(BatchedEnv):
         collides = torch.tensor([True] * n + [landmarks_collide] * self.n_landmarks)
         contact = collides[:n, None] & collides[None, :] & ~is_self.cpu()
         # float masks: contacts that exist, and 1 on self-pairs so the division below is finite
-        self._contact = contact.to(**as_tensor).unsqueeze(-1)
+        self._contact = contact.to(**as_tensor)
         self._self_pair = is_self.to(**as_tensor)
-        self._zero = torch.zeros((), **as_tensor)
         self.pos = torch.zeros(num_envs, n_entities, 2, **as_tensor)
         self.vel = torch.zeros(num_envs, n, 2, **as_tensor)
         self.t = torch.zeros(num_envs, dtype=torch.long, device=self.device)
@@ -161,17 +193,14 @@ class ParticleEnv(BatchedEnv):
         """Fresh episode starts for all ``B`` copies: ``pos``, ``vel`` and task state."""
 
     @abstractmethod
-    def rewards(self, geom: Geometry) -> Tensor:
-        """Reward per role ``[B, n_agents]`` in the current state."""
+    def rewards(self, geom: Geometry) -> tuple[Tensor, Tensor]:
+        """Reward per role ``[B, n_agents]`` in the current state, and this step's
+        contributions ``[B, len(metric_names)]`` to the episode sums that
+        :meth:`evaluation_info` reports (computed together: they share the work)."""
 
     @abstractmethod
     def observe(self, geom: Geometry) -> list[Tensor]:
         """Observation per role, each ``[B, obs_dims[k]]``, in the current state."""
-
-    def metrics(self, geom: Geometry) -> Tensor:
-        """Per-step contributions ``[B, len(metric_names)]`` to the episode sums that
-        :meth:`evaluation_info` reports."""
-        return self._metric_sums.new_zeros(self.num_envs, 0)
 
     @abstractmethod
     def entity_colors(self, index: int) -> np.ndarray:
@@ -180,16 +209,34 @@ class ParticleEnv(BatchedEnv):
     # ----------------------------------------------------------------- physics
     def geometry(self) -> Geometry:
         """Pairwise agent-entity offsets and distances at the current positions."""
-        delta = self.pos[:, : self.n_agents, None, :] - self.pos[:, None, :, :]
-        return Geometry(delta=delta, dist=delta.square().sum(-1).sqrt())
+        offset = self.pos[:, None, :, :] - self.pos[:, : self.n_agents, None, :]
+        x, y = offset[..., 0], offset[..., 1]
+        return Geometry(offset=offset, dist=(x * x + y * y).sqrt())
 
     def contact_forces(self, geom: Geometry) -> Tensor:
-        """Sum of mpe2's soft contact forces on every agent ``[B, n_agents, 2]``."""
-        k = CONTACT_MARGIN
-        penetration = torch.logaddexp(self._zero, -(geom.dist - self._dist_min) / k) * k
-        direction = geom.delta / (geom.dist + self._self_pair).unsqueeze(-1)
-        pair_force = CONTACT_FORCE * direction * (penetration.unsqueeze(-1) * self._contact)
-        return pair_force.sum(dim=2)
+        """Sum of mpe2's soft contact forces on every agent ``[B, n_agents, 2]``.
+
+        ``F_i = sum_j c * pen_ij / d_ij * (p_i - p_j)``, summed over entities ``j`` as one
+        batched ``[1, E] @ [E, 2]`` product per agent (reductions over tiny dims are slow).
+        """
+        batch, n, n_entities = geom.dist.shape
+        penetration = soft_penetration(-(geom.dist - self._dist_min) / CONTACT_MARGIN)
+        weight = (penetration * CONTACT_MARGIN * self._contact) / (geom.dist + self._self_pair)
+        weight = weight * (-CONTACT_FORCE)  # -offset = p_i - p_j: pushes i away from j
+        force = torch.bmm(weight.view(-1, 1, n_entities), geom.offset.view(-1, n_entities, 2))
+        return force.view(batch, n, 2)
+
+    def observe_group(self, group: ObservationGroup, geom: Geometry) -> Tensor:
+        """Observations ``[B, group.size, group.obs_dim]`` of one :class:`ObservationGroup`."""
+        batch, m = self.num_envs, group.members
+        parts = [self.vel[:, m]]
+        if group.own_position:
+            parts.append(self.pos[:, m])
+        offsets = geom.offset.view(batch, -1, 2)
+        parts.append(offsets.index_select(1, group.entities).view(batch, group.size, -1))
+        if group.velocities.numel():
+            parts.append(self.vel.index_select(1, group.velocities).view(batch, group.size, -1))
+        return torch.cat(parts, dim=2)
 
     def integrate(self, force: Tensor) -> None:
         """mpe2's ``integrate_state`` for all agents: position, damping, force, speed cap."""
@@ -212,9 +259,9 @@ class ParticleEnv(BatchedEnv):
             action = torch.stack(actions, dim=1).to(self.dtype).clamp(-1.0, 1.0)
             self.integrate(action * self._accel + self.contact_forces(self._geometry))
             geom = self.geometry()
-            reward = self.rewards(geom)
+            reward, metrics = self.rewards(geom)
             next_obs = self.observe(geom)
-            self._metric_sums += self.metrics(geom)
+            self._metric_sums += metrics
             self.t += 1
             truncated = self.t >= self.spec.episode_length
             obs = next_obs

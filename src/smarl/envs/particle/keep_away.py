@@ -3,7 +3,7 @@
 Roles: ``agent`` first (the lone agent: level 0, the leader, team 0), then
 ``adversary_0..adversary_{A-1}`` (level 1, the followers, team 1). Physics: simple_push's
 (every agent size 0.05 and accel 5, no speed cap, agents collide with each other; landmarks
-do not collide). Each episode one landmark, drawn uniformly, is the target.
+do not collide). Each episode one landmark is the target.
 
 Rewards (both modes; they are simple_push's): the agent gets ``-dist(agent, target)``; each
 adversary ``dist(agent, target) - dist(self, target)`` (not shared).
@@ -28,7 +28,13 @@ import torch
 from torch import Tensor
 
 from smarl.config import ConfigError, EnvConfig
-from smarl.envs.particle.core import Geometry, ParticleEnv, make_spec, observation_group
+from smarl.envs.particle.core import (
+    Geometry,
+    ObservationGroup,
+    ParticleEnv,
+    make_spec,
+    observation_group,
+)
 from smarl.registry import ENVS
 
 AGENT_SIZE = 0.05
@@ -95,23 +101,20 @@ class KeepAwayEnv(ParticleEnv):
         )
         n_lm = cfg.num_landmarks
         self.goal = torch.zeros(num_envs, dtype=torch.long, device=self.device)
-        # row g: landmark indices with the target g first, then the others in index order
-        self._target_first = torch.tensor(
-            [[g, *(j for j in range(n_lm) if j != g)] for g in range(n_lm)], device=self.device
-        )
         if cfg.reference:
-            mpe2_order = [*range(1, n), 0]
+            mpe2_order = [*range(1, n), 0]  # adversaries first, as mpe2's world.agents
             self.groups = [
-                observation_group(range(1), mpe2_order, [], self.device),
-                observation_group(range(1, n), mpe2_order, [], self.device),
+                observation_group(range(1), n_lm, mpe2_order, [], False, self.device),
+                observation_group(range(1, n), n_lm, mpe2_order, [], False, self.device),
             ]
             landmark_colors, agent_colors = mpe2_colors(n_lm)
-            self._landmark_colors = landmark_colors.to(self.dtype).to(self.device).view(1, -1)
-            self._agent_colors = agent_colors.to(self.dtype).to(self.device)
-            obs_dims = [4 + 3 + 5 * n_lm + 2 * (n - 1)] + [2 + 2 * n_lm + 2 * (n - 1)] * (n - 1)
+            self._landmark_colors = landmark_colors.to(self.dtype).to(self.device).view(1, 1, -1)
+            self._agent_colors = agent_colors.to(self.dtype).to(self.device).unsqueeze(1)
+            obs_dims = [self.groups[0].obs_dim + 2 + 3 + 3 * n_lm]
+            obs_dims += [self.groups[1].obs_dim] * (n - 1)
         else:
-            self.groups = [observation_group(range(n), range(n), [], self.device)]
-            obs_dims = [4 + 2 * n_lm + 2 * (n - 1)] * n
+            self.groups = [observation_group(range(n), n_lm, range(n), [], True, self.device)]
+            obs_dims = [self.groups[0].obs_dim] * n
         self.spec = make_spec(
             obs_dims=obs_dims,
             levels=[0] + [1] * cfg.num_adversaries,
@@ -122,62 +125,71 @@ class KeepAwayEnv(ParticleEnv):
         self.reset()
 
     def sample_initial_state(self) -> dict[str, Tensor]:
-        """A uniform target; agents and landmarks uniform in [-1, 1]^2, agents at rest."""
+        """Agents and landmarks uniform in [-1, 1]^2, agents at rest; the target landmark.
+
+        Reference mode draws the target uniformly, as mpe2. Thesis mode always makes landmark 0
+        the target: the landmarks are i.i.d., so this is the same distribution, and the
+        observation's "target first" order (SPEC 5.3) is then simply the index order.
+        """
         like = {"dtype": self.dtype, "device": self.device, "generator": self.generator}
         n_entities = self.n_agents + self.n_landmarks
-        goal = torch.randint(
-            self.n_landmarks, (self.num_envs,), device=self.device, generator=self.generator
-        )
         pos = torch.rand(self.num_envs, n_entities, 2, **like) * 2.0 - 1.0
+        goal = torch.zeros_like(self.goal)
+        if self.cfg.reference:
+            goal = torch.randint(
+                self.n_landmarks, (self.num_envs,), device=self.device, generator=self.generator
+            )
         return {"pos": pos, "vel": torch.zeros_like(self.vel), "goal": goal}
+
+    def set_state(
+        self,
+        agent_pos: Tensor,
+        landmark_pos: Tensor,
+        agent_vel: Tensor | None = None,
+        **task_state: Tensor,
+    ) -> list[Tensor]:
+        """As :meth:`ParticleEnv.set_state`; in thesis mode the target must be landmark 0."""
+        goal = task_state.get("goal")
+        if not self.cfg.reference and goal is not None and bool((goal != 0).any()):
+            raise ValueError("keep_away (thesis mode): the target is landmark 0; list it first")
+        return super().set_state(agent_pos, landmark_pos, agent_vel, **task_state)
 
     def target_distances(self, geom: Geometry) -> Tensor:
         """Distance of every agent to its copy's target ``[B, n_agents]``."""
         target = (self.n_agents + self.goal).view(-1, 1, 1).expand(-1, self.n_agents, 1)
         return geom.dist.gather(2, target).squeeze(2)
 
-    def rewards(self, geom: Geometry) -> Tensor:
+    def rewards(self, geom: Geometry) -> tuple[Tensor, Tensor]:
+        """Rewards (module docstring) and the agent's distance to the target divided by the
+        episode length (the metric: summed over an episode, its mean distance)."""
         dist = self.target_distances(geom)
-        return torch.cat([-dist[:, :1], dist[:, :1] - dist[:, 1:]], dim=1)
-
-    def metrics(self, geom: Geometry) -> Tensor:
-        return self.target_distances(geom)[:, :1] / self.spec.episode_length
+        reward = torch.cat([-dist[:, :1], dist[:, :1] - dist[:, 1:]], dim=1)
+        return reward, dist[:, :1] / self.spec.episode_length
 
     def observe(self, geom: Geometry) -> list[Tensor]:
-        n = self.n_agents
-        landmarks = geom.delta[:, :, n:].neg()  # [B, n, L, 2]
-        if self.cfg.reference:
-            return self._observe_mpe2(geom, landmarks)
-        (group,) = self.groups
-        order = self._target_first[self.goal]  # [B, L]
-        ordered = landmarks.gather(2, order.view(-1, 1, self.n_landmarks, 1).expand_as(landmarks))
-        others = geom.delta[:, group.rows, group.others].neg()
-        parts = [self.vel, self.pos[:, :n], ordered.flatten(2), others.flatten(2)]
-        return list(torch.cat(parts, dim=2).unbind(1))
-
-    def _observe_mpe2(self, geom: Geometry, landmarks: Tensor) -> list[Tensor]:
-        """simple_push's observation layouts (reference mode)."""
+        if not self.cfg.reference:
+            return list(self.observe_group(self.groups[0], geom).unbind(1))
         agent_group, adversary_group = self.groups
-        batch = self.num_envs
-        target_rel = landmarks[:, 0].gather(1, self.goal.view(-1, 1, 1).expand(-1, 1, 2))
-        agent_others = geom.delta[:, agent_group.rows, agent_group.others].neg()
-        agent = torch.cat(
-            [
-                self.vel[:, 0],
-                target_rel.squeeze(1),
-                self._agent_colors[self.goal],
-                landmarks[:, 0].flatten(1),
-                self._landmark_colors.expand(batch, -1),
-                agent_others.flatten(1),
-            ],
-            dim=1,
+        return [self._observe_mpe2_agent(agent_group, geom)] + list(
+            self.observe_group(adversary_group, geom).unbind(1)
         )
-        m = adversary_group.members
-        adversary_others = geom.delta[:, m][:, adversary_group.rows, adversary_group.others]
-        adversaries = torch.cat(
-            [self.vel[:, m], landmarks[:, m].flatten(2), adversary_others.neg().flatten(2)], dim=2
-        )
-        return [agent, *adversaries.unbind(1)]
+
+    def _observe_mpe2_agent(self, group: ObservationGroup, geom: Geometry) -> Tensor:
+        """simple_push's good-agent observation ``[vel, target, colour, landmarks, landmark
+        colours, others]``, built around the group layout ``[vel, landmarks, others]``."""
+        batch, n_lm = self.num_envs, self.n_landmarks
+        base = self.observe_group(group, geom)  # [B, 1, 2 + 2 L + 2 (n - 1)]
+        target = (self.n_agents + self.goal).view(-1, 1, 1, 1).expand(-1, 1, 1, 2)
+        target_offset = geom.offset[:, :1].gather(2, target).squeeze(2)  # [B, 1, 2]
+        parts = [
+            base[..., :2],
+            target_offset,
+            self._agent_colors[self.goal],
+            base[..., 2 : 2 + 2 * n_lm],
+            self._landmark_colors.expand(batch, 1, -1),
+            base[..., 2 + 2 * n_lm :],
+        ]
+        return torch.cat(parts, dim=2).squeeze(1)
 
     def entity_colors(self, index: int) -> np.ndarray:
         landmarks = [LANDMARK_COLOR] * self.n_landmarks

@@ -30,7 +30,6 @@ from torch import Tensor
 from smarl.config import ConfigError, EnvConfig
 from smarl.envs.particle.core import (
     Geometry,
-    ObservationGroup,
     ParticleEnv,
     boundary_penalty,
     make_spec,
@@ -88,28 +87,27 @@ class PredatorPreyEnv(ParticleEnv):
         )
         n = n_prey + n_pred
         prey, predators = range(n_prey), range(n_prey, n)
+        n_obstacles = cfg.num_obstacles
         if cfg.reference:  # mpe2 lists adversaries (predators) first and shows prey velocities
             mpe2_order = [*predators, *prey]
             self.groups = [
-                observation_group(prey, mpe2_order, prey, self.device),
-                observation_group(predators, mpe2_order, prey, self.device),
+                observation_group(prey, n_obstacles, mpe2_order, prey, True, self.device),
+                observation_group(predators, n_obstacles, mpe2_order, prey, True, self.device),
             ]
         else:
-            self.groups = [observation_group(range(n), range(n), range(n), self.device)]
+            everyone = range(n)
+            self.groups = [
+                observation_group(everyone, n_obstacles, everyone, everyone, True, self.device)
+            ]
+        self._catch_distance = self._dist_min[:n_prey, n_prey:n]  # touching: closer than this
         self.spec = make_spec(
-            obs_dims=[self._obs_dim(self._group_of(k)) for k in range(n)],
+            obs_dims=[g.obs_dim for g in self.groups for _ in range(g.size)],
             levels=[0] * n_prey + [1] * n_pred,
             teams=[0] * n_prey + [1] * n_pred,
             names=[f"prey_{i}" for i in range(n_prey)] + [f"predator_{i}" for i in range(n_pred)],
             episode_length=cfg.episode_length,
         )
         self.reset()
-
-    def _group_of(self, role: int) -> ObservationGroup:
-        return next(g for g in self.groups if g.members.start <= role < g.members.stop)
-
-    def _obs_dim(self, group: ObservationGroup) -> int:
-        return 4 + 2 * self.n_landmarks + 2 * group.others.shape[1] + 2 * group.velocities.shape[1]
 
     def sample_initial_state(self) -> dict[str, Tensor]:
         """Agents uniform in [-1, 1]^2 at rest, obstacles uniform in [-0.9, 0.9]^2."""
@@ -118,37 +116,24 @@ class PredatorPreyEnv(ParticleEnv):
         obstacles = torch.rand(self.num_envs, self.n_landmarks, 2, **like) * 1.8 - 0.9
         return {"pos": torch.cat([agents, obstacles], dim=1), "vel": torch.zeros_like(self.vel)}
 
-    def _prey_predator(self, geom: Geometry) -> tuple[Tensor, Tensor]:
-        """Prey-predator distances ``[B, P, N]`` and whether each pair touches (float 0/1)."""
-        n_prey = self.cfg.num_prey
-        dist = geom.dist[:, :n_prey, n_prey : self.n_agents]
-        touching = (dist < self._dist_min[:n_prey, n_prey : self.n_agents]).to(self.dtype)
-        return dist, touching
-
-    def rewards(self, geom: Geometry) -> Tensor:
-        dist, touching = self._prey_predator(geom)
-        prey_pos = self.pos[:, : self.cfg.num_prey]
+    def rewards(self, geom: Geometry) -> tuple[Tensor, Tensor]:
+        """Rewards (module docstring) and this step's catches ``[B, 1]`` (the metric)."""
+        n_prey, n = self.cfg.num_prey, self.n_agents
+        dist = geom.dist[:, :n_prey, n_prey:n]  # [B, P, N] prey-predator distances
+        touching = (dist < self._catch_distance).to(self.dtype)
+        prey_pos = self.pos[:, :n_prey]
         prey = -COLLISION_REWARD * touching.sum(2) - boundary_penalty(prey_pos.abs()).sum(2)
-        predators = COLLISION_REWARD * touching.sum((1, 2))
+        catches = touching.sum((1, 2))
+        predators = COLLISION_REWARD * catches
         if not self.cfg.reference:
             prey = prey + DISTANCE_SHAPING * dist.sum(2)
             predators = predators - DISTANCE_SHAPING * dist.min(dim=1).values.sum(1)
-        return torch.cat([prey, predators.unsqueeze(1).expand(-1, self.cfg.num_predators)], dim=1)
-
-    def metrics(self, geom: Geometry) -> Tensor:
-        return self._prey_predator(geom)[1].sum((1, 2)).unsqueeze(1)
+        team = predators.unsqueeze(1).expand(-1, self.cfg.num_predators)
+        return torch.cat([prey, team], dim=1), catches.unsqueeze(1)
 
     def observe(self, geom: Geometry) -> list[Tensor]:
-        n = self.n_agents
-        obstacles = geom.delta[:, :, n:].neg().flatten(2)  # [B, n, 2 L]
-        obs: list[Tensor] = []
-        for group in self.groups:  # one or two layouts, never a loop over copies or pairs
-            m = group.members
-            others = geom.delta[:, m][:, group.rows, group.others].neg().flatten(2)
-            parts = [self.vel[:, m], self.pos[:, m], obstacles[:, m], others]
-            parts.append(self.vel[:, group.velocities].flatten(2))
-            obs.extend(torch.cat(parts, dim=2).unbind(1))
-        return obs
+        # one or two layouts (thesis / mpe2's): never a loop over copies or agent pairs
+        return [o for group in self.groups for o in self.observe_group(group, geom).unbind(1)]
 
     def entity_colors(self, index: int) -> np.ndarray:
         colors = [PREY_COLOR] * self.cfg.num_prey + [PREDATOR_COLOR] * self.cfg.num_predators
