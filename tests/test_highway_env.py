@@ -10,7 +10,7 @@ import torch
 from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 
-from smarl.envs.highway import HighwayConfig, HighwayEnv
+from smarl.envs.highway import HighwayConfig, HighwayEnv, descending_ranks
 from smarl.registry import BENCH_REFERENCES, ENVS
 
 CONF = Path(__file__).resolve().parents[1] / "conf"
@@ -75,6 +75,7 @@ def test_step_contract_holds_in_random_rollouts(n_agents: int) -> None:
     generator = torch.Generator().manual_seed(0)
     obs = env.reset(seed=1)
     swaps = resets = 0
+    identity = torch.arange(n_agents).expand(64, n_agents)
     for _ in range(120):
         # Mostly straight driving with random throttle, so there are overtakes before crashes.
         actions = [
@@ -96,7 +97,7 @@ def test_step_contract_holds_in_random_rollouts(n_agents: int) -> None:
             )
             torch.testing.assert_close(step.reward[~crashed, k], speed_reward[~crashed])
         # next_role is a permutation; obs[next_role[k]] is next_obs[k] unless the copy reset.
-        assert torch.equal(step.next_role.sort(dim=1).values, env._agent_index)
+        assert torch.equal(step.next_role.sort(dim=1).values, identity)
         for k in range(n_agents):
             rows = alive.nonzero().squeeze(1)
             reordered = torch.stack(step.obs, dim=1)[rows, step.next_role[rows, k]]
@@ -110,7 +111,7 @@ def test_step_contract_holds_in_random_rollouts(n_agents: int) -> None:
             expected_dx = ((x[:, others] - x[:, k : k + 1]) / 100.0).clamp(-1.0, 1.0)
             others_dx = o[:, OTHERS_DX : OTHERS_DX + 4 * (n_agents - 1) : 4]
             torch.testing.assert_close(others_dx, expected_dx, atol=1e-4, rtol=0.0)
-        swaps += int((step.next_role != env._agent_index)[alive].any(dim=1).sum())
+        swaps += int((step.next_role != identity)[alive].any(dim=1).sum())
         resets += int(step.done.sum())
         obs = step.obs
     assert swaps > 20 and resets > 0
@@ -208,3 +209,12 @@ def test_highway_env_reference_is_registered_and_runs() -> None:
     reference = BENCH_REFERENCES.get("highway-env")
     pytest.importorskip("highway_env")
     assert reference("highway_easy", 1, 3, 0) > 0.0
+
+
+def test_descending_ranks_match_a_stable_sort() -> None:
+    values = torch.randint(0, 4, (5, 300)).float()  # many ties
+    ranks = descending_ranks(values)
+    order = torch.argsort(values, dim=0, descending=True, stable=True)
+    assert torch.equal(
+        ranks, torch.empty_like(order).scatter_(0, order, torch.arange(5)[:, None].expand(5, 300))
+    )

@@ -121,19 +121,9 @@ def polygons_intersect(p: list, q: list) -> bool:
 
 
 def sat(a: tuple[float, float, float], b: tuple[float, float, float]) -> bool:
-    ha, hb = torch.tensor(a[2]), torch.tensor(b[2])
-    return bool(
-        rectangles_overlap(
-            torch.tensor(b[0] - a[0]),
-            torch.tensor(b[1] - a[1]),
-            torch.cos(ha),
-            torch.sin(ha),
-            torch.cos(hb),
-            torch.sin(hb),
-            2.25,
-            0.6,
-        )
-    )
+    """``rectangles_overlap`` for two (x, y, heading) cars of 4.5 m x 1.2 m."""
+    dx, dy, heading_a, heading_b = (torch.tensor(v) for v in (b[0] - a[0], b[1] - a[1], a[2], b[2]))
+    return bool(rectangles_overlap(dx, dy, heading_a, heading_b, 2.25, 0.6))
 
 
 def test_separating_axis_theorem_matches_exact_polygon_test() -> None:

@@ -122,6 +122,11 @@ class HighwayState:
     Shapes: ``[B, V]`` with ``V = n_agents + n_obstacles`` for ``x``, ``y`` [m], ``heading``
     [rad], ``speed`` [m/s]; ``[B, n_agents]`` for ``acceleration`` [m/s^2] and ``steering``
     [rad] (obstacles have neither); ``t`` [B] long: steps since the copy's reset.
+
+    :class:`HighwayEnv` simulates on the transposed, vehicle-major layout ``[V, B]`` (batch
+    innermost, so that the ``[A, V, B]`` pair broadcasts vectorise: about 20x faster on CPU
+    than broadcasting ``[B, A, 1]`` against ``[B, 1, V]``) and exposes ``env.state`` as
+    ``[B, V]`` views of the same storage, so writing into ``env.state`` changes the simulation.
     """
 
     x: Tensor
@@ -135,42 +140,67 @@ class HighwayState:
     def clone(self) -> HighwayState:
         return HighwayState(**{f.name: getattr(self, f.name).clone() for f in fields(self)})
 
+    def transposed(self) -> HighwayState:
+        """The same storage seen the other way round (``[V, B]`` <-> ``[B, V]``), as views."""
+        return HighwayState(
+            **{f.name: getattr(self, f.name).transpose(0, -1) for f in fields(self)}
+        )
+
 
 def rectangles_overlap(
     dx: Tensor,
     dy: Tensor,
-    cos_a: Tensor,
-    sin_a: Tensor,
-    cos_b: Tensor,
-    sin_b: Tensor,
+    heading_a: Tensor,
+    heading_b: Tensor,
     half_length: float,
     half_width: float,
 ) -> Tensor:
     """Whether rectangle B overlaps rectangle A (separating axis theorem), elementwise.
 
-    Both rectangles are ``2 half_length x 2 half_width``, A centred at the origin with heading
-    ``(cos_a, sin_a)``, B centred at ``(dx, dy)`` with heading ``(cos_b, sin_b)``; all tensors
-    broadcast together. Two convex rectangles are disjoint iff their projections onto one of
-    the 4 edge normals are disjoint; touching counts as no overlap.
+    Both rectangles are ``2 half_length x 2 half_width``; A is centred at the origin with
+    heading ``heading_a`` [rad], B at ``(dx, dy)`` with ``heading_b``; all tensors broadcast
+    together. Two convex rectangles are disjoint iff their projections onto one of the 4 edge
+    normals are disjoint; touching counts as no overlap.
     """
-    cos_rel = (cos_a * cos_b + sin_a * sin_b).abs_()  # |cos(heading_b - heading_a)|
-    sin_rel = (sin_b * cos_a - cos_b * sin_a).abs_()
-    # Half-extent of one rectangle projected on the other's length and width axes.
-    extent_long = half_length * (1.0 + cos_rel) + half_width * sin_rel
-    extent_lat = half_width * (1.0 + cos_rel) + half_length * sin_rel
-    return (
-        ((dx * cos_a + dy * sin_a).abs_() < extent_long)
-        & ((dy * cos_a - dx * sin_a).abs_() < extent_lat)
-        & ((dx * cos_b + dy * sin_b).abs_() < extent_long)
-        & ((dy * cos_b - dx * sin_b).abs_() < extent_lat)
-    )
+    relative = heading_b - heading_a
+    cos_rel, sin_rel = torch.cos(relative).abs_(), torch.sin(relative).abs_()
+    # Half-extent of both rectangles together on either's length and width axes.
+    extent_long = (cos_rel * half_length).add_(sin_rel, alpha=half_width).add_(half_length)
+    extent_lat = cos_rel.mul_(half_width).add_(sin_rel, alpha=half_length).add_(half_width)
+    overlap = None
+    for heading in (heading_a, heading_b):
+        cos, sin = torch.cos(heading), torch.sin(heading)
+        along = torch.addcmul(dx * cos, dy, sin).abs_().lt_(extent_long)
+        across = torch.addcmul(dy * cos, dx, sin, value=-1.0).abs_().lt_(extent_lat)
+        both = along.logical_and_(across)
+        overlap = both if overlap is None else overlap.logical_and_(both)
+    return overlap
+
+
+def descending_ranks(values: Tensor) -> Tensor:
+    """Rank of each of the ``N`` entries of ``values`` [N, B] in descending order, per column:
+    0 for the largest, ties to the lower index; a permutation of ``0..N-1`` per column.
+
+    Counting the entries ahead of each one (``[N, N, B]`` comparisons) is several times faster
+    on CPU than ``argsort`` along a short leading dimension, and needs no Python loop.
+    """
+    n = values.shape[0]
+    index = torch.arange(n, device=values.device)
+    lower_index = (index[:, None] < index[None, :])[..., None]  # [q, p, 1]: q precedes p
+    ahead = values[:, None] > values[None, :]  # [q, p, B]: q is ahead of p
+    ahead.logical_or_((values[:, None] == values[None, :]).logical_and_(lower_index))
+    return ahead.sum(dim=0)
 
 
 @ENVS.register("highway", config=HighwayConfig)
 @ENVS.register("highway_easy", config=HighwayConfig)
 @ENVS.register("highway_hard", config=HighwayConfig)
 class HighwayEnv(BatchedEnv):
-    """``num_envs`` copies of the highway task; see the module docstring for the model."""
+    """``num_envs`` copies of the highway task; see the module docstring for the model.
+
+    Internally every tensor is vehicle-major (``[V, B]``, ``[A, B]``, ``[A, V, B]`` for pairs;
+    see :class:`HighwayState`); what :meth:`step` returns is batch-major as base.py specifies.
+    """
 
     OWN_FEATURES = 6
     RELATIVE_FEATURES = 4
@@ -191,10 +221,8 @@ class HighwayEnv(BatchedEnv):
         self.max_steering = math.radians(cfg.max_steering)
         self.steering_rate = math.radians(cfg.steering_rate)
         self.episode_seconds = cfg.episode_length * cfg.substeps * self.dt
-        obs_dim = (
-            self.OWN_FEATURES
-            + self.RELATIVE_FEATURES * (n_agents - 1)
-            + self.RELATIVE_FEATURES * self.n_observed_obstacles
+        obs_dim = self.OWN_FEATURES + self.RELATIVE_FEATURES * (
+            n_agents - 1 + self.n_observed_obstacles
         )
         self.spec = EnvSpec(
             obs_dims=(obs_dim,) * n_agents,
@@ -205,34 +233,35 @@ class HighwayEnv(BatchedEnv):
             names=("leader",) + tuple(f"follower_{k}" for k in range(1, n_agents)),
         )
         b, dev = num_envs, self.device
-        self.state = HighwayState(
-            x=torch.zeros(b, self.n_vehicles, device=dev),
-            y=torch.zeros(b, self.n_vehicles, device=dev),
-            heading=torch.zeros(b, self.n_vehicles, device=dev),
-            speed=torch.zeros(b, self.n_vehicles, device=dev),
-            acceleration=torch.zeros(b, n_agents, device=dev),
-            steering=torch.zeros(b, n_agents, device=dev),
+        self._sim = HighwayState(  # vehicle-major: what the simulation computes on
+            x=torch.zeros(self.n_vehicles, b, device=dev),
+            y=torch.zeros(self.n_vehicles, b, device=dev),
+            heading=torch.zeros(self.n_vehicles, b, device=dev),
+            speed=torch.zeros(self.n_vehicles, b, device=dev),
+            acceleration=torch.zeros(n_agents, b, device=dev),
+            steering=torch.zeros(n_agents, b, device=dev),
             t=torch.zeros(b, dtype=torch.long, device=dev),
         )
+        self.state = self._sim.transposed()  # [B, V] views of the same storage
         agent_index = torch.arange(n_agents, device=dev)
-        self._agent_index = agent_index.expand(b, n_agents)
-        # [A, V]: pairs to test for collisions (every learning vehicle vs every other vehicle).
-        self._not_self = agent_index[:, None] != torch.arange(self.n_vehicles, device=dev)
-        # For vehicle p, the k-th other learning vehicle in role order sits at role k + (k >= p's
-        # role); this table of k is expanded once.
-        self._other_slot = torch.arange(n_agents - 1, device=dev).expand(b, n_agents, -1)
-        self.vehicle_of_role = self._agent_index.clone()  # [B, A]: vehicle holding role k
-        self.role_of_vehicle = self._agent_index.clone()  # [B, A]: role held by vehicle p
+        self._agent_index = agent_index[:, None].expand(n_agents, b)
+        # [A, V, 1]: pairs to test for collisions (every learning vehicle vs every other one).
+        self._not_self = (agent_index[:, None] != torch.arange(self.n_vehicles, device=dev))[
+            ..., None
+        ]
+        # The k-th other learning vehicle of p in role order holds role k + (k >= p's role).
+        self._other_slot = torch.arange(n_agents - 1, device=dev)[None, :, None]
+        self._vehicle_of_role = self._agent_index.clone()  # [A, B]: vehicle holding role k
+        self._role_of_vehicle = self._agent_index.clone()  # [A, B]: role held by vehicle p
         self._reset_counters()
         self._spawn(torch.ones(b, dtype=torch.bool, device=dev))
+        self._update_roles()
 
     @staticmethod
     def _validate(cfg: HighwayConfig) -> None:
         problems = []
-        if cfg.n_agents < 1 or cfg.n_obstacles < 0:
-            problems.append("need n_agents >= 1 and n_obstacles >= 0")
-        if cfg.n_observed_obstacles < 0:
-            problems.append("n_observed_obstacles must be >= 0")
+        if cfg.n_agents < 1 or cfg.n_obstacles < 0 or cfg.n_observed_obstacles < 0:
+            problems.append("need n_agents >= 1, n_obstacles >= 0 and n_observed_obstacles >= 0")
         if cfg.vehicle_width >= cfg.lane_width:
             problems.append("vehicle_width must be below lane_width")
         max_offset = 0.5 * (cfg.lane_width - cfg.vehicle_width)
@@ -245,173 +274,184 @@ class HighwayEnv(BatchedEnv):
         if problems:
             raise ValueError(f"{cfg.name}: " + "; ".join(problems))
 
+    @property
+    def vehicle_of_role(self) -> Tensor:
+        """``[B, n_agents]``: the learning vehicle holding role k (0 = leader) in each copy."""
+        return self._vehicle_of_role.T
+
+    @property
+    def role_of_vehicle(self) -> Tensor:
+        """``[B, n_agents]``: the role held by learning vehicle p in each copy."""
+        return self._role_of_vehicle.T
+
     # ----------------------------------------------------------------------------- spawning
-    def _uniform(self, shape: tuple[int, ...], low: float, high: float) -> Tensor:
-        u = torch.rand(shape, generator=self.generator, device=self.device)
+    def _uniform(self, rows: int, low: float, high: float) -> Tensor:
+        u = torch.rand(rows, self.num_envs, generator=self.generator, device=self.device)
         return u.mul_(high - low).add_(low)
 
     def _random_permutation(self, size: int) -> Tensor:
-        """A random permutation of ``0..size-1`` per copy, ``[B, size]``."""
-        noise = torch.rand(self.num_envs, size, generator=self.generator, device=self.device)
-        return noise.argsort(dim=1)
+        """A uniformly random permutation of ``0..size-1`` per copy, ``[size, B]``."""
+        noise = torch.rand(size, self.num_envs, generator=self.generator, device=self.device)
+        return descending_ranks(noise)
 
     def _lane_centre(self, lane: Tensor) -> Tensor:
         return (lane.to(torch.float32) + 0.5) * self.cfg.lane_width
 
     def _spawn(self, copies: Tensor) -> None:
-        """Start a new episode in the copies where ``copies`` [B] is True."""
-        cfg, s, n_agents, b = self.cfg, self.state, self.n_agents, self.num_envs
+        """Start a new episode in the copies where ``copies`` [B] is True (roles not updated)."""
+        cfg, s, n_agents = self.cfg, self._sim, self.n_agents
         rows = -(-n_agents // cfg.n_lanes)  # ceil: rows of n_lanes slots
-        slot = self._random_permutation(rows * cfg.n_lanes)[:, :n_agents]
+        slot = self._random_permutation(rows * cfg.n_lanes)[:n_agents]
         row_gap = cfg.agent_spawn_jitter + 2.0 * cfg.vehicle_length
-        x = self._uniform((b, n_agents), 0.0, cfg.agent_spawn_jitter) - row_gap * (
-            slot // cfg.n_lanes
-        ).to(torch.float32)
-        y = self._lane_centre(slot % cfg.n_lanes)
-        speed = self._uniform((b, n_agents), cfg.agent_speed_min, cfg.agent_speed_max)
-        mask = copies[:, None]
-        agents = slice(0, n_agents)
-        for name, value in (("x", x), ("y", y), ("speed", speed)):
-            target = getattr(s, name)
-            target[:, agents] = torch.where(mask, value, target[:, agents])
-        zero = torch.zeros((), device=self.device)
-        s.heading[:, agents] = torch.where(mask, zero, s.heading[:, agents])
-        s.acceleration.copy_(torch.where(mask, zero, s.acceleration))
-        s.steering.copy_(torch.where(mask, zero, s.steering))
+        row_offset = (slot // cfg.n_lanes).to(torch.float32).mul_(row_gap)
+        agents = {
+            "x": self._uniform(n_agents, 0.0, cfg.agent_spawn_jitter).sub_(row_offset),
+            "y": self._lane_centre(slot % cfg.n_lanes),
+            "speed": self._uniform(n_agents, cfg.agent_speed_min, cfg.agent_speed_max),
+        }
+        for name, value in agents.items():
+            target = getattr(s, name)[:n_agents]
+            target.copy_(torch.where(copies, value, target))
+        s.heading[:n_agents].masked_fill_(copies, 0.0)
+        s.acceleration.masked_fill_(copies, 0.0)
+        s.steering.masked_fill_(copies, 0.0)
         s.t.masked_fill_(copies, 0)
         if self.n_obstacles:
             # Distinct lanes at the start (as far as lanes go), random lanes on respawn.
             width = max(self.n_obstacles, cfg.n_lanes)
-            lanes = self._random_permutation(width)[:, : self.n_obstacles] % cfg.n_lanes
-            self._place_obstacles(copies[:, None].expand(b, self.n_obstacles), lanes)
+            lanes = self._random_permutation(width)[: self.n_obstacles] % cfg.n_lanes
+            self._place_obstacles(copies.expand(self.n_obstacles, -1), lanes)
 
     def _place_obstacles(self, which: Tensor, lanes: Tensor | None = None) -> None:
-        """(Re)spawn the obstacles where ``which`` [B, n_obstacles] is True, ahead of the leader."""
-        cfg, s, b, n = self.cfg, self.state, self.num_envs, self.n_obstacles
+        """(Re)spawn the obstacles where ``which`` [n_obstacles, B] is True, ahead of the leader."""
+        cfg, s, n = self.cfg, self._sim, self.n_obstacles
         if lanes is None:
-            lanes = torch.randint(cfg.n_lanes, (b, n), generator=self.generator, device=self.device)
-        leader_x = s.x[:, : self.n_agents].amax(dim=1, keepdim=True)
-        x = leader_x + self._uniform((b, n), cfg.obstacle_spawn_min, cfg.obstacle_spawn_max)
+            lanes = torch.randint(
+                cfg.n_lanes, (n, self.num_envs), generator=self.generator, device=self.device
+            )
+        leader_x = s.x[: self.n_agents].amax(dim=0)
         y = self._lane_centre(lanes)
         if cfg.obstacle_offset > 0:
-            y = y + self._uniform((b, n), -cfg.obstacle_offset, cfg.obstacle_offset)
-        speed = self._uniform((b, n), cfg.obstacle_speed_min, cfg.obstacle_speed_max)
-        obstacles = slice(self.n_agents, None)
-        for name, value in (("x", x), ("y", y), ("speed", speed)):
-            target = getattr(s, name)
-            target[:, obstacles] = torch.where(which, value, target[:, obstacles])
-        s.heading[:, obstacles] = torch.where(which, 0.0, s.heading[:, obstacles])
+            y.add_(self._uniform(n, -cfg.obstacle_offset, cfg.obstacle_offset))
+        obstacles = {
+            "x": self._uniform(n, cfg.obstacle_spawn_min, cfg.obstacle_spawn_max).add_(leader_x),
+            "y": y,
+            "speed": self._uniform(n, cfg.obstacle_speed_min, cfg.obstacle_speed_max),
+        }
+        for name, value in obstacles.items():
+            target = getattr(s, name)[self.n_agents :]
+            target.copy_(torch.where(which, value, target))
+        s.heading[self.n_agents :].masked_fill_(which, 0.0)
 
     def _respawn_left_behind(self) -> None:
         """Respawn obstacles more than ``obstacle_respawn_behind`` behind the last learner."""
         if not self.n_obstacles:
             return
-        s = self.state
-        rear_x = s.x[:, : self.n_agents].amin(dim=1, keepdim=True)
-        left_behind = s.x[:, self.n_agents :] < rear_x - self.cfg.obstacle_respawn_behind
+        x = self._sim.x
+        rear_x = x[: self.n_agents].amin(dim=0)
+        left_behind = x[self.n_agents :] < rear_x - self.cfg.obstacle_respawn_behind
         if bool(left_behind.any()):
             self._place_obstacles(left_behind)
 
     # ------------------------------------------------------------------------------ physics
     def _advance(self, acceleration_step: Tensor, steering_step: Tensor) -> None:
         """One physics substep of ``dt``: action rates, bicycle model, obstacles straight on."""
-        cfg, s, dt, n_agents = self.cfg, self.state, self.dt, self.n_agents
+        cfg, s, dt, n_agents = self.cfg, self._sim, self.dt, self.n_agents
         s.acceleration.add_(acceleration_step).clamp_(-cfg.max_acceleration, cfg.max_acceleration)
         s.steering.add_(steering_step).clamp_(-self.max_steering, self.max_steering)
-        speed = s.speed[:, :n_agents]
-        new_speed = (speed + s.acceleration * dt).clamp_(0.0, cfg.max_speed)
+        speed = s.speed[:n_agents]
+        new_speed = torch.add(speed, s.acceleration, alpha=dt).clamp_(0.0, cfg.max_speed)
         distance = (speed + new_speed).mul_(0.5 * dt)  # exact for constant acceleration
         speed.copy_(new_speed)
-        slip = torch.atan(torch.tan(s.steering).mul_(self.rear_to_cg / cfg.wheelbase))
-        heading = s.heading[:, :n_agents]
-        turn = distance * torch.sin(slip).div_(self.rear_to_cg)  # heading change this substep
-        chord_direction = heading + slip + 0.5 * turn
+        slip = torch.tan(s.steering).mul_(self.rear_to_cg / cfg.wheelbase).atan_()
+        heading = s.heading[:n_agents]
+        turn = torch.sin(slip).mul_(distance).div_(self.rear_to_cg)  # heading change
+        chord_direction = (heading + slip).add_(turn, alpha=0.5)
         chord = distance.mul_(torch.sinc(turn / (2.0 * math.pi)))  # arc -> chord length
-        s.x[:, :n_agents].add_(chord * torch.cos(chord_direction))
-        s.y[:, :n_agents].add_(chord.mul_(torch.sin(chord_direction)))
+        s.x[:n_agents].addcmul_(chord, torch.cos(chord_direction))
+        s.y[:n_agents].addcmul_(chord, chord_direction.sin_())
         heading.add_(turn)
         if self.n_obstacles:
-            s.x[:, n_agents:].add_(s.speed[:, n_agents:] * dt)
+            s.x[n_agents:].add_(s.speed[n_agents:], alpha=dt)
 
-    def crashed_vehicles(self) -> Tensor:
-        """``[B, n_agents]`` bool, vehicle order: overlapping another vehicle or off the road."""
-        s, n_agents = self.state, self.n_agents
-        cos, sin = torch.cos(s.heading), torch.sin(s.heading)
-        cos_a, sin_a = cos[:, :n_agents, None], sin[:, :n_agents, None]
-        x_a, y_a = s.x[:, :n_agents], s.y[:, :n_agents]
+    def _crashed(self) -> Tensor:
+        """``[A, B]`` bool: learning vehicle overlapping another vehicle or off the road."""
+        s, n_agents = self._sim, self.n_agents
+        heading_a, y_a = s.heading[:n_agents], s.y[:n_agents]
         overlap = rectangles_overlap(
-            s.x[:, None, :] - x_a[:, :, None],
-            s.y[:, None, :] - y_a[:, :, None],
-            cos_a,
-            sin_a,
-            cos[:, None, :],
-            sin[:, None, :],
+            s.x[None] - s.x[:n_agents, None],
+            s.y[None] - y_a[:, None],
+            heading_a[:, None],
+            s.heading[None],
             self.half_length,
             self.half_width,
         )
-        hit = (overlap & self._not_self).any(dim=2)
-        lateral_extent = (
-            self.half_length * sin_a[..., 0].abs() + self.half_width * cos_a[..., 0].abs()
-        )
-        off_road = ((y_a - lateral_extent) < 0.0) | ((y_a + lateral_extent) > self.road_width)
-        return hit | off_road
+        hit = overlap.logical_and_(self._not_self).any(dim=1)
+        lateral_extent = torch.sin(heading_a).abs_().mul_(self.half_length)
+        lateral_extent.add_(torch.cos(heading_a).abs_(), alpha=self.half_width)
+        off_road = (y_a < lateral_extent).logical_or_(y_a > self.road_width - lateral_extent)
+        return hit.logical_or_(off_road)
+
+    def crashed_vehicles(self) -> Tensor:
+        """``[B, n_agents]`` bool, vehicle order: overlapping another vehicle or off the road."""
+        return self._crashed().T
 
     # -------------------------------------------------------------------------- observation
     def _update_roles(self) -> None:
         """Role 0 = the learning vehicle furthest ahead (SPEC 5.4); ties to the lower index."""
-        x = self.state.x[:, : self.n_agents]
-        self.vehicle_of_role = torch.argsort(x, dim=1, descending=True, stable=True)
-        self.role_of_vehicle = torch.empty_like(self.vehicle_of_role).scatter_(
-            1, self.vehicle_of_role, self._agent_index
+        self._role_of_vehicle = descending_ranks(self._sim.x[: self.n_agents])
+        self._vehicle_of_role = torch.empty_like(self._role_of_vehicle).scatter_(
+            0, self._role_of_vehicle, self._agent_index
         )
 
     def _observe_vehicles(self) -> Tensor:
-        """Observation per learning vehicle, vehicle order: ``[B, n_agents, obs_dim]``."""
-        cfg, s, n_agents = self.cfg, self.state, self.n_agents
+        """Observation per learning vehicle, vehicle order: ``[A, B, obs_dim]``."""
+        cfg, s, n_agents = self.cfg, self._sim, self.n_agents
         vx = s.speed * torch.cos(s.heading)
         vy = s.speed * torch.sin(s.heading)
+        half_road = 0.5 * self.road_width
         own = torch.stack(
             (
                 s.acceleration / cfg.max_acceleration,
                 s.steering / self.max_steering,
-                s.x[:, :n_agents] / (cfg.max_speed * self.episode_seconds),
-                (s.y[:, :n_agents] - 0.5 * self.road_width) / (0.5 * self.road_width),
-                vx[:, :n_agents] / cfg.max_speed,
-                vy[:, :n_agents] / cfg.max_speed,
+                s.x[:n_agents] / (cfg.max_speed * self.episode_seconds),
+                (s.y[:n_agents] - half_road) / half_road,
+                vx[:n_agents] / cfg.max_speed,
+                vy[:n_agents] / cfg.max_speed,
             ),
             dim=2,
-        )
-        # Relative features of every vehicle seen from every learning vehicle: [B, A, V, 4].
-        dx = s.x[:, None, :] - s.x[:, :n_agents, None]
-        dy = s.y[:, None, :] - s.y[:, :n_agents, None]
+        )  # [A, B, 6]
+        # Relative features of every vehicle seen from every learning vehicle: [4, A, V, B].
+        dx = s.x[None] - s.x[:n_agents, None]
+        dy = s.y[None] - s.y[:n_agents, None]
         relative = torch.stack(
             (
                 (dx / cfg.observation_range).clamp_(-1.0, 1.0),
                 dy / self.road_width,
-                (vx[:, None, :] - vx[:, :n_agents, None]) / cfg.max_speed,
-                (vy[:, None, :] - vy[:, :n_agents, None]) / cfg.max_speed,
-            ),
-            dim=3,
+                (vx[None] - vx[:n_agents, None]).div_(cfg.max_speed),
+                (vy[None] - vy[:n_agents, None]).div_(cfg.max_speed),
+            )
         )
         # Other learning vehicles in role order: the k-th other of p holds role k + (k >= role_p).
-        other_roles = self._other_slot + (self._other_slot >= self.role_of_vehicle[..., None])
-        columns = [self.vehicle_of_role.gather(1, other_roles.flatten(1)).view_as(other_roles)]
+        other_roles = self._other_slot + (self._other_slot >= self._role_of_vehicle[:, None])
+        columns = [self._vehicle_of_role.gather(0, other_roles.flatten(0, 1)).view_as(other_roles)]
         if self.n_observed_obstacles:
-            distance = dx[:, :, n_agents:].square() + dy[:, :, n_agents:].square()
-            nearest = distance.topk(self.n_observed_obstacles, dim=2, largest=False).indices
+            distance = dx[:, n_agents:].square() + dy[:, n_agents:].square()
+            nearest = distance.topk(self.n_observed_obstacles, dim=1, largest=False).indices
             columns.append(nearest + n_agents)
-        index = torch.cat(columns, dim=2)  # [B, A, seen vehicles]
-        seen = relative.gather(2, index[..., None].expand(-1, -1, -1, self.RELATIVE_FEATURES))
-        return torch.cat((own, seen.flatten(2)), dim=2)
+        index = torch.cat(columns, dim=1)  # [A, seen vehicles, B]
+        seen = relative.gather(2, index.expand(self.RELATIVE_FEATURES, -1, -1, -1))
+        return torch.cat((own, seen.permute(1, 3, 2, 0).flatten(2)), dim=2)
 
-    def _in_role_order(self, per_vehicle: Tensor, vehicle_of_role: Tensor) -> Tensor:
-        """Reorder ``[B, A, ...]`` from vehicle order to the role order ``vehicle_of_role``."""
+    @staticmethod
+    def _in_role_order(per_vehicle: Tensor, vehicle_of_role: Tensor) -> Tensor:
+        """Reorder ``[A, B, ...]`` from vehicle order to the role order ``vehicle_of_role``."""
         index = vehicle_of_role.view(*vehicle_of_role.shape, *([1] * (per_vehicle.dim() - 2)))
-        return per_vehicle.gather(1, index.expand_as(per_vehicle))
+        return per_vehicle.gather(0, index.expand_as(per_vehicle))
 
     def observe(self) -> list[Tensor]:
         """The current observation per role, each ``[B, obs_dim]``."""
-        return list(self._in_role_order(self._observe_vehicles(), self.vehicle_of_role).unbind(1))
+        return list(self._in_role_order(self._observe_vehicles(), self._vehicle_of_role))
 
     # ---------------------------------------------------------------------------- interface
     def reset(self, seed: int | None = None) -> list[Tensor]:
@@ -424,53 +464,52 @@ class HighwayEnv(BatchedEnv):
 
     def step(self, actions: list[Tensor]) -> Step:
         self.check_actions(actions)
-        cfg, s = self.cfg, self.state
-        role_actions = torch.stack(actions, dim=1).clamp(-1.0, 1.0)  # [B, A, 2], roles at t
-        vehicle_actions = self._in_role_order(role_actions, self.role_of_vehicle)
+        cfg, s, n_agents = self.cfg, self._sim, self.n_agents
+        role_actions = torch.stack(actions).clamp_(-1.0, 1.0)  # [A, B, 2], roles at t
+        vehicle_actions = self._in_role_order(role_actions, self._role_of_vehicle)
         acceleration_step = vehicle_actions[..., 0] * (cfg.acceleration_rate * self.dt)
         steering_step = vehicle_actions[..., 1] * (self.steering_rate * self.dt)
-        crashed = torch.zeros(self.num_envs, self.n_agents, dtype=torch.bool, device=self.device)
+        crashed = torch.zeros(n_agents, self.num_envs, dtype=torch.bool, device=self.device)
         for _ in range(cfg.substeps):
             self._advance(acceleration_step, steering_step)
-            crashed |= self.crashed_vehicles()
+            crashed.logical_or_(self._crashed())
         s.t += 1
-        forward_speed = s.speed[:, : self.n_agents] * torch.cos(s.heading[:, : self.n_agents])
-        speed_reward = (forward_speed / cfg.max_speed).clamp_(0.0, 1.0) - 1.0
-        reward_vehicle = torch.where(crashed, cfg.crash_penalty, speed_reward)
-        terminated = crashed.any(dim=1)
+        forward_speed = s.speed[:n_agents] * torch.cos(s.heading[:n_agents])
+        speed_reward = (forward_speed / cfg.max_speed).clamp_(0.0, 1.0).sub_(1.0)
+        reward_vehicle = speed_reward.masked_fill_(crashed, cfg.crash_penalty)
+        terminated = crashed.any(dim=0)
         truncated = (s.t >= cfg.episode_length) & ~terminated
         self._respawn_left_behind()
 
-        roles_at_t = self.vehicle_of_role
+        roles_at_t = self._vehicle_of_role
         self._update_roles()
         obs_vehicle = self._observe_vehicles()  # o_t+1 of every vehicle, before any reset
         next_obs = self._in_role_order(obs_vehicle, roles_at_t)
-        next_role = self.role_of_vehicle.gather(1, roles_at_t)
-        reward = reward_vehicle.gather(1, roles_at_t)
-        crashed_by_role = crashed.gather(1, roles_at_t)
+        next_role = self._role_of_vehicle.gather(0, roles_at_t)
         done = terminated | truncated
         self._count(done, terminated, forward_speed)
         if bool(done.any()):
             self._spawn(done)
             self._update_roles()
             obs_vehicle = self._observe_vehicles()
-        obs = self._in_role_order(obs_vehicle, self.vehicle_of_role)
+        obs = self._in_role_order(obs_vehicle, self._vehicle_of_role)
         return Step(
-            obs=list(obs.unbind(1)),
-            next_obs=list(next_obs.unbind(1)),
-            reward=reward,
+            obs=list(obs),
+            next_obs=list(next_obs),
+            reward=reward_vehicle.gather(0, roles_at_t).T.contiguous(),
             terminated=terminated,
             truncated=truncated,
-            next_role=next_role,
-            info={"crashed": crashed_by_role},
+            next_role=next_role.T.contiguous(),
+            info={"crashed": crashed.gather(0, roles_at_t).T.contiguous()},
         )
 
     # ---------------------------------------------------------------------- state and stats
     def set_state(self, **values: Tensor | float) -> None:
         """Overwrite state fields by hand (tests, scripted scenes); see :class:`HighwayState`.
 
-        Each value broadcasts to its field's shape, e.g. ``set_state(x=torch.tensor([[0., 8.]]))``
-        for one copy and two vehicles. Roles are recomputed from the new positions.
+        Each value broadcasts to its field's ``[B, V]`` shape, e.g.
+        ``set_state(x=torch.tensor([[0., 8.]]))`` for one copy and two vehicles. Roles are
+        recomputed from the new positions.
         """
         for name, value in values.items():
             target = getattr(self.state, name)
@@ -501,7 +540,7 @@ class HighwayEnv(BatchedEnv):
 
     def state_dict(self) -> dict[str, Any]:
         state = super().state_dict()
-        state["highway"] = {f.name: getattr(self.state, f.name).clone() for f in fields(self.state)}
+        state["highway"] = vars(self.state.clone())
         return state
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
