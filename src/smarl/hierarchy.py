@@ -75,5 +75,7 @@ class Hierarchy:
         actions: list[Tensor | None] = [None] * self.n
         for level in self.by_level:
             for i in level:  # peers do not see each other, so their order does not matter
-                actions[i] = given[i] if i in given else act(i, self.policy_input(i, obs[i], actions))
+                actions[i] = (
+                    given[i] if i in given else act(i, self.policy_input(i, obs[i], actions))
+                )
         return actions  # type: ignore[return-value]

@@ -50,7 +50,7 @@ class EnsembleLinear(nn.Module):
 
 
 class CriticEnsemble(nn.Module):
-    """``N`` centralized critics ``Q_i(x, a_0, ..., a_N-1)``; input ``[N, B, D]``, output ``[N, B]``."""
+    """``N`` centralized critics ``Q_i(x, a_0, ..., a_N-1)``: ``[N, B, D]`` -> ``[N, B]``."""
 
     def __init__(self, members: int, in_dim: int, hidden: Sequence[int]) -> None:
         super().__init__()

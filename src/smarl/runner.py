@@ -223,6 +223,7 @@ class Runner:
         bar = tqdm(total=total, disable=not show_progress, unit="step", dynamic_ncols=True)
         while self.env_steps < total:
             self.algo.set_progress(self.env_steps)
+            self.algo.observe(obs)
             if self.env_steps < cfg.warmup_steps:
                 actions = self.random_actions()
             else:
@@ -260,7 +261,7 @@ class Runner:
                     self.log_per_role(writer, f"train/{key}", value)
                 if recent is not None:
                     bar.set_postfix_str(
-                        " ".join(f"{n}={v:.3g}" for n, v in zip(self.names, recent.tolist()))
+                        " ".join(f"{n}={v:.3g}" for n, v in zip(self.names, recent.tolist(), strict=True))
                     )
                 next_log += int(cfg.log_interval)
             if self.env_steps >= next_eval and self.env_steps < total:

@@ -51,6 +51,11 @@ class Algorithm(ABC):
     def set_progress(self, env_steps: int) -> None:
         self.env_steps = env_steps
 
+    def observe(self, obs: list[Tensor]) -> None:
+        """Called by the runner with every training observation (per role) the rollout
+        produces, before it is acted on; e.g. for running observation statistics."""
+        return None
+
     @abstractmethod
     def state_dict(self) -> dict[str, Any]: ...
 

@@ -131,8 +131,7 @@ class MADDPG(Algorithm):
     ) -> list[Tensor]:
         """``mu_i(o_i, a_L(i))`` for every role, leaders' actions taken from ``leader_actions``."""
         return [
-            actors[i](self.hierarchy.policy_input(i, obs[i], leader_actions))
-            for i in range(self.n)
+            actors[i](self.hierarchy.policy_input(i, obs[i], leader_actions)) for i in range(self.n)
         ]
 
     def target_actions(self, next_obs: list[Tensor]) -> list[Tensor]:
@@ -176,13 +175,18 @@ class MADDPG(Algorithm):
         return {"critic_loss": loss.detach(), "q_mean": q.detach().mean(dim=1)}
 
     def actor_update(self, batch: Batch) -> dict[str, Tensor]:
-        """``-Q_i(x, a_i = mu_i(o_i, a_L), a_-i from the buffer)`` per role (thesis Alg. 1)."""
+        grads, metrics = self.actor_gradients(batch)
+        self.apply_actor_grads(grads)
+        return metrics
+
+    def actor_gradients(self, batch: Batch) -> tuple[list[list[Tensor]], dict[str, Tensor]]:
+        """Per-actor gradient of ``-Q_i(x, a_i = mu_i(o_i, a_L), a_-i from the buffer)``
+        (thesis Alg. 1), before clipping; and the losses."""
         live = self.policy_actions(self.actors, batch.obs, batch.act)
         per_member = [self.with_action(batch.act, {i: live[i]}) for i in range(self.n)]
         q = self.critic_values(self.critic, batch.obs, self.joint_actions(per_member))
         loss = -q.mean(dim=1)  # [N]; loss[i] depends on actor i only
-        self.apply_actor_grads(self.actor_grads(loss))
-        return {"actor_loss": loss.detach()}
+        return self.actor_grads(loss), {"actor_loss": loss.detach()}
 
     # ------------------------------------------------------------------ gradient plumbing
     @staticmethod
@@ -190,19 +194,23 @@ class MADDPG(Algorithm):
         """A copy of ``actions`` with the roles in ``replace`` swapped for the given tensors."""
         return [replace.get(k, a) for k, a in enumerate(actions)]
 
-    def actor_grads(self, loss: Tensor) -> list[list[Tensor]]:
+    def actor_grads(self, loss: Tensor, retain_graph: bool = False) -> list[list[Tensor]]:
         """Gradient of ``loss.sum()`` w.r.t. each actor's parameters, grouped per actor.
 
         Valid as per-actor gradients only where ``loss[i]`` depends on no other actor's
         parameters (callers arrange that with ``stop_grad`` / detached parameters).
         """
         params = [list(actor.parameters()) for actor in self.actors]
-        flat = torch.autograd.grad(loss.sum(), [p for ps in params for p in ps], allow_unused=True)
+        flat = torch.autograd.grad(
+            loss.sum(),
+            [p for ps in params for p in ps],
+            retain_graph=retain_graph,
+            allow_unused=True,
+        )
         grads, k = [], 0
         for ps in params:
-            grads.append(
-                [torch.zeros_like(p) if g is None else g for p, g in zip(ps, flat[k:], strict=False)]
-            )
+            pairs = zip(ps, flat[k : k + len(ps)], strict=True)
+            grads.append([torch.zeros_like(p) if g is None else g for p, g in pairs])
             k += len(ps)
         return grads
 

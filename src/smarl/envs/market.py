@@ -113,5 +113,5 @@ class MarketEnv(BatchedEnv):
             "stackelberg": [round(x, 4) for x in self.stackelberg],
             "cournot_nash": [round(x, 4) for x in self.cournot_nash],
             "price": round(price, 4),
-            "profits": [round(float(x) * (price - self.cfg.cost) / 1.0, 4) for x in q],
+            "profits": [round(float(x) * (price - self.cfg.cost), 4) for x in q],
         }

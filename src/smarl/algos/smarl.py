@@ -1,0 +1,166 @@
+"""SMARL: Stackelberg MADDPG (SPEC 3; thesis chapters 3-4, Alg. 2).
+
+MADDPG plus three Stackelberg parts:
+
+1. **Hierarchy** (SPEC 3.1): policies see their leaders' actions, ``a_i = mu_i(o_i, a_L(i))``,
+   and act level by level. The critic target's next actions come from the target policies
+   level by level (eq. 3.8) -- both inherited from MADDPG, which only swaps in the env's levels.
+2. **Response cascade** (SPEC 3.3): in agent ``i``'s actor update, every follower's action is
+   recomputed level by level below ``i`` with ``a_i`` live in its inputs: ``a_F = a_F(a_i)``.
+3. **Follower gradient** (eq. 3.6, 3.7, 4.2, 4.3): with leaders' and peers' actions from the
+   buffer,
+
+       g_p = grad_theta_i [-mean Q_i(x, a_L, a_i, stop_grad(a_F))]      (the MADDPG term)
+       g_f = grad_theta_i [-mean Q_i(x, a_L, stop_grad(a_i), a_F(a_i))] (sum_j dQ_i/da_j da_j/da_i)
+       g   = g_p + s * n(g_f),   s = alpha/M or alpha,   n = unit | cap | none
+
+   With ``s = alpha``, ``n = none``, ``alpha = 1``, ``g`` is exactly the gradient of
+   ``-Q_i(x, a_L, a_i, a_F(a_i))``: the Stackelberg total derivative.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from enum import Enum
+from typing import Any
+
+import torch
+from torch import Tensor
+from torch.func import functional_call
+
+from smarl.algos.base import TrainContext
+from smarl.algos.maddpg import MADDPG
+from smarl.buffer import Batch
+from smarl.config import AlgoConfig, ConfigError
+from smarl.hierarchy import Hierarchy
+from smarl.registry import ALGOS
+
+
+class FollowerScale(str, Enum):
+    alpha_over_m = "alpha_over_m"  # s = alpha / M, M = |F(i)| (thesis eq. 4.2)
+    alpha = "alpha"  # s = alpha
+
+
+class FollowerNorm(str, Enum):
+    unit = "unit"  # g / ||g||            (thesis eq. 4.3)
+    cap = "cap"  # g / max(||g||, 1)      (author's code)
+    none = "none"  # g
+
+
+@dataclass
+class SmarlConfig(AlgoConfig):
+    name: str = "smarl"
+    follower_scale: FollowerScale = FollowerScale.alpha_over_m
+    follower_norm: FollowerNorm = FollowerNorm.unit
+
+
+def normalise(grad: list[Tensor], norm: FollowerNorm) -> list[Tensor]:
+    """``n(g)`` with ``||g||`` the L2 norm of the whole flattened parameter gradient (SPEC 3.3)."""
+    if norm is FollowerNorm.none:
+        return grad
+    length = torch.sqrt(sum(g.pow(2).sum() for g in grad))
+    denom = length.clamp_min(1e-12) if norm is FollowerNorm.unit else length.clamp_min(1.0)
+    return [g / denom for g in grad]
+
+
+def l1_norm(grad: list[Tensor]) -> Tensor:
+    return sum(g.abs().sum() for g in grad)
+
+
+@ALGOS.register("smarl", config=SmarlConfig)
+class SMARL(MADDPG):
+    """MADDPG with the env's hierarchy, the response cascade and the follower gradient."""
+
+    def __init__(self, cfg: Any, ctx: TrainContext) -> None:
+        if ctx.schedule is None:
+            raise ConfigError("smarl needs an alpha schedule (the `schedule` config group)")
+        self.scale = FollowerScale(cfg.follower_scale)
+        self.norm = FollowerNorm(cfg.follower_norm)
+        super().__init__(cfg, ctx)
+        self.schedule = ctx.schedule
+
+    def make_hierarchy(self) -> Hierarchy:
+        hierarchy = Hierarchy(self.spec.levels)
+        if hierarchy.n_levels < 2:
+            # With one level nobody leads or follows: no leader inputs, no follower gradient,
+            # which is MADDPG exactly. Refuse rather than silently run MADDPG under another name.
+            raise ConfigError(
+                f"smarl needs at least two hierarchy levels, but every role of this env is on "
+                f"level {hierarchy.levels[0]}; there SMARL is identical to MADDPG: use algo=maddpg"
+            )
+        return hierarchy
+
+    @property
+    def alpha(self) -> float:
+        return self.schedule(self.env_steps)
+
+    def response_cascade(self, batch: Batch, leader: int, action: Tensor) -> dict[int, Tensor]:
+        """``a_F(a_i)``: the followers of ``leader`` recomputed level by level with ``action``
+        live in their inputs; everyone else keeps the buffer action (SPEC 3.3).
+
+        The followers' parameters are detached, so the result depends on the leader's
+        parameters only through ``action``: each leader's follower loss then differentiates
+        to its own ``g_f`` even when all leaders are backpropagated together.
+        """
+        followers = set(self.hierarchy.followers[leader])
+        given = {k: a for k, a in enumerate(batch.act) if k not in followers}
+        given[leader] = action
+        frozen = [{k: p.detach() for k, p in actor.named_parameters()} for actor in self.actors]
+
+        def follower_policy(j: int, x: Tensor) -> Tensor:
+            return functional_call(self.actors[j], frozen[j], (x,))
+
+        actions = self.hierarchy.cascade(follower_policy, batch.obs, given)
+        return {j: actions[j] for j in followers}
+
+    def actor_gradients(self, batch: Batch) -> tuple[list[list[Tensor]], dict[str, Tensor]]:
+        live = self.policy_actions(self.actors, batch.obs, batch.act)  # a_i = mu_i(o_i, a_L)
+        responses = [self.response_cascade(batch, i, live[i]) for i in range(self.n)]
+        primary = [  # Q_i(x, a_L, a_i, stop_grad(a_F)); peers from the buffer
+            self.with_action(
+                batch.act, {i: live[i], **{j: a.detach() for j, a in responses[i].items()}}
+            )
+            for i in range(self.n)
+        ]
+        follower = [  # Q_i(x, a_L, stop_grad(a_i), a_F(a_i))
+            self.with_action(batch.act, {i: live[i].detach(), **responses[i]})
+            for i in range(self.n)
+        ]
+        loss_p = -self.critic_values(self.critic, batch.obs, self.joint_actions(primary)).mean(1)
+        loss_f = -self.critic_values(self.critic, batch.obs, self.joint_actions(follower)).mean(1)
+        grads_p = self.actor_grads(loss_p, retain_graph=True)  # a_i's graph is shared
+        grads_f = self.actor_grads(loss_f)
+
+        alpha = self.alpha
+        grads = []
+        nan = torch.tensor(float("nan"))
+        loss_f_log, g_p_l1, g_f_l1 = [], [], []
+        for i in range(self.n):
+            m = len(self.hierarchy.followers[i])
+            g_p_l1.append(l1_norm(grads_p[i]).detach() if m else nan)
+            if m == 0:  # bottom level: a plain (leader-conditioned) MADDPG actor update
+                grads.append(grads_p[i])
+                loss_f_log.append(nan)
+                g_f_l1.append(nan)
+                continue
+            scale = alpha / m if self.scale is FollowerScale.alpha_over_m else alpha
+            g_f = normalise(grads_f[i], self.norm)
+            grads.append([gp + scale * gf for gp, gf in zip(grads_p[i], g_f, strict=True)])
+            loss_f_log.append(loss_f[i].detach())
+            g_f_l1.append(l1_norm(grads_f[i]).detach())
+        metrics = {  # SPEC 3.5 diagnostics, per role (NaN where a role has no followers)
+            "actor_loss": loss_p.detach(),
+            "L_p": torch.stack(
+                [
+                    lp if m else nan
+                    for lp, m in zip(
+                        loss_p.detach(), map(len, self.hierarchy.followers), strict=True
+                    )
+                ]
+            ),
+            "L_f": torch.stack(loss_f_log),
+            "g_p_l1": torch.stack(g_p_l1),
+            "g_f_l1": torch.stack(g_f_l1),
+            "alpha": torch.tensor(alpha),
+        }
+        return grads, metrics

@@ -1,0 +1,61 @@
+"""Shared test helpers: tiny specs, algorithms built outside any env, config composition."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import pytest
+import torch
+
+from smarl.algos.base import TrainContext
+from smarl.buffer import Batch
+from smarl.config import ScheduleConfig
+from smarl.envs.base import EnvSpec
+from smarl.registry import ALGOS, load_plugins
+from smarl.schedules import StaticConfig, make_schedule
+
+load_plugins()
+
+
+def make_spec(
+    levels: Sequence[int],
+    obs_dims: Sequence[int] | None = None,
+    act_dims: Sequence[int] | None = None,
+) -> EnvSpec:
+    n = len(levels)
+    return EnvSpec(
+        obs_dims=tuple(obs_dims or [3] * n),
+        act_dims=tuple(act_dims or [2] * n),
+        levels=tuple(levels),
+        episode_length=10,
+    )
+
+
+def make_algo(name: str, spec: EnvSpec, schedule: ScheduleConfig | None = None, **overrides):
+    """An algorithm with its default config (plus ``overrides``) for ``spec``."""
+    cfg = ALGOS.config(name)(**overrides)
+    sched = make_schedule(schedule or StaticConfig(alpha=1.0), total_steps=1000)
+    ctx = TrainContext(spec=spec, total_steps=1000, device=torch.device("cpu"), schedule=sched)
+    return ALGOS.build(name, cfg, ctx)
+
+
+def random_batch(spec: EnvSpec, size: int = 8, seed: int = 0, dtype=torch.float32) -> Batch:
+    g = torch.Generator().manual_seed(seed)
+
+    def rand(*shape):
+        return torch.randn(*shape, generator=g, dtype=dtype)
+
+    return Batch(
+        obs=[rand(size, d) for d in spec.obs_dims],
+        act=[rand(size, d).clamp(-1, 1) for d in spec.act_dims],
+        reward=rand(size, spec.n_roles),
+        next_obs=[rand(size, d) for d in spec.obs_dims],
+        done=(torch.rand(size, generator=g) < 0.3).to(dtype),
+    )
+
+
+@pytest.fixture
+def compose():
+    from smarl.cli import compose as _compose
+
+    return _compose

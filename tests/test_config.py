@@ -1,0 +1,75 @@
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from hydra.errors import ConfigCompositionException
+
+from smarl.registry import ALGOS, ENVS, SCHEDULES
+
+CONF = Path(__file__).resolve().parents[1] / "conf"
+
+
+def group_members(group):
+    return sorted(p.stem for p in (CONF / group).glob("*.yaml"))
+
+
+@pytest.mark.parametrize("group", ["algo", "env", "schedule"])
+def test_every_group_member_composes_and_builds_its_schema(compose, group):
+    registry = {"algo": ALGOS, "env": ENVS, "schedule": SCHEDULES}[group]
+    for member in group_members(group):
+        cfg = compose([f"{group}={member}"])
+        node = cfg[group]
+        schema = registry.config(node.name)
+        from omegaconf import OmegaConf
+
+        obj = OmegaConf.to_object(node)
+        assert isinstance(obj, schema), f"{group}={member} is not typed by {schema}"
+
+
+def test_misspelt_key_fails_at_composition(compose):
+    with pytest.raises(ConfigCompositionException):
+        compose(["algo.actor_lrr=0.1"])
+    with pytest.raises(ConfigCompositionException):
+        compose(["batchsize=3"])
+
+
+def test_wrong_type_fails_at_composition(compose):
+    with pytest.raises(ConfigCompositionException):
+        compose(["batch_size=lots"])
+
+
+def test_unknown_group_member_fails(compose):
+    with pytest.raises(ConfigCompositionException, match="maddpg"):
+        compose(["algo=nope"])
+
+
+def run_cli(*args, tmp_path):
+    return subprocess.run(
+        [sys.executable, "-m", "smarl.cli", *args, f"hydra.run.dir={tmp_path}"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+
+
+@pytest.mark.parametrize(
+    ("args", "expected"),
+    [
+        (["algo=nope"], "Could not find 'algo/nope'"),
+        (["env=nope"], "Could not find 'env/nope'"),
+        (["trainn.seed=3"], "trainn"),
+        (
+            ["batch_size=512", "buffer_size=256"],
+            "batch_size (512) is larger than buffer_size (256)",
+        ),
+        (["algo=smarl", "env.levels=[0,0]"], "smarl needs at least two hierarchy levels"),
+        (["algo=smarl", "schedule.alpha=1.5"], "schedule.alpha must be in [0, 1]"),
+        (["schedule=nope"], "Could not find 'schedule/nope'"),
+    ],
+)
+def test_bad_input_gives_one_clear_error(tmp_path, args, expected):
+    result = run_cli(*args, tmp_path=tmp_path)
+    assert result.returncode != 0
+    assert expected in result.stderr, result.stderr
+    assert "Traceback" not in result.stderr

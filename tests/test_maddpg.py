@@ -1,0 +1,84 @@
+"""MADDPG's critic target and actor loss on tiny linear networks, checked by hand."""
+
+import torch
+from conftest import make_algo, make_spec, random_batch
+
+from smarl.algos.maddpg import reorder_to_next_roles
+
+
+def linear_maddpg(spec, **kw):
+    """Actors a = tanh(W o + b) and critics Q = w . [x, a] + c (no hidden layers)."""
+    return make_algo("maddpg", spec, actor_hidden=[], critic_hidden=[], **kw)
+
+
+def test_maddpg_ignores_levels_and_sees_no_leader_actions():
+    algo = linear_maddpg(make_spec([0, 1, 2]))
+    assert algo.hierarchy.levels == (0, 0, 0)
+    assert all(a.net[0].in_features == 3 for a in algo.actors)
+
+
+def test_critic_target_by_hand():
+    spec = make_spec([0, 0], obs_dims=[2, 3], act_dims=[1, 2])
+    algo = linear_maddpg(spec, gamma=0.9)
+    batch = random_batch(spec, size=5)
+    y = algo.critic_target(batch)
+
+    x_next = torch.cat(batch.next_obs, 1)
+    a_next = [torch.tanh(algo.target_actors[k].net(batch.next_obs[k])) for k in range(2)]
+    inp = torch.cat([x_next, *a_next], 1)
+    layer = algo.target_critic.net[0]
+    for i in range(2):
+        q_next = inp @ layer.weight[i] + layer.bias[i]
+        expected = batch.reward[:, i] + 0.9 * (1 - batch.done) * q_next.squeeze(1)
+        torch.testing.assert_close(y[:, i], expected)
+
+
+def test_actor_loss_and_gradient_by_hand():
+    spec = make_spec([0, 0], obs_dims=[2, 2], act_dims=[1, 1])
+    algo = linear_maddpg(spec)
+    batch = random_batch(spec, size=6)
+    grads, metrics = algo.actor_gradients(batch)
+    layer = algo.critic.net[0]
+    x = torch.cat(batch.obs, 1)
+    for i in range(2):
+        actor = algo.actors[i].net[0]
+        pre = batch.obs[i] @ actor.weight.T + actor.bias  # [B, 1]
+        a_i = torch.tanh(pre)
+        acts = [a_i if k == i else batch.act[k] for k in range(2)]
+        q = torch.cat([x, *acts], 1) @ layer.weight[i] + layer.bias[i]
+        torch.testing.assert_close(metrics["actor_loss"][i], -q.mean())
+        # dL/dW = -mean(w_a * (1 - tanh^2) * o): the critic's weight on a_i is row 4 + i.
+        w_a = layer.weight[i, 4 + i, 0]
+        dpre = -(w_a * (1 - a_i**2)) / batch.size  # [B, 1]
+        torch.testing.assert_close(grads[i][0], dpre.T @ batch.obs[i])
+        torch.testing.assert_close(grads[i][1], dpre.sum(0))
+
+
+def test_critic_loss_decreases_on_a_fixed_batch():
+    spec = make_spec([0, 0])
+    algo = make_algo("maddpg", spec, tau=0.0)  # targets frozen: a plain regression
+    batch = random_batch(spec, size=32)
+    first = algo.critic_update(batch)["critic_loss"]
+    for _ in range(200):
+        last = algo.critic_update(batch)["critic_loss"]
+    assert (last < 0.2 * first).all()
+
+
+def test_update_moves_targets_by_polyak():
+    spec = make_spec([0, 0])
+    algo = make_algo("maddpg", spec, tau=0.25)
+    before = [p.clone() for p in algo.target_critic.parameters()]
+    algo.update(random_batch(spec))
+    for p_t, p_old, p in zip(
+        algo.target_critic.parameters(), before, algo.critic.parameters(), strict=True
+    ):
+        torch.testing.assert_close(p_t, 0.75 * p_old + 0.25 * p)
+
+
+def test_reorder_to_next_roles():
+    # role 0's agent becomes role 1 and vice versa in copy 0; copy 1 keeps its roles
+    next_obs = [torch.tensor([[1.0], [3.0]]), torch.tensor([[2.0], [4.0]])]
+    roles = torch.tensor([[1, 0], [0, 1]])
+    out = reorder_to_next_roles(next_obs, roles)
+    torch.testing.assert_close(out[0], torch.tensor([[2.0], [3.0]]))
+    torch.testing.assert_close(out[1], torch.tensor([[1.0], [4.0]]))

@@ -1,0 +1,61 @@
+import pytest
+import torch
+
+from smarl.envs.market import MarketConfig, MarketEnv, cournot_quantities, stackelberg_quantities
+
+
+@pytest.mark.parametrize(
+    ("levels", "expected"),
+    [
+        ([0, 1], [54, 27]),  # thesis sec. 2.3
+        ([0, 0], [36, 36]),
+        ([0, 1, 2], [54, 27, 13.5]),
+        ([0, 1, 1], [54, 18, 18]),
+        ([0, 0, 1], [36, 36, 18]),
+        ([1, 0], [27, 54]),
+    ],
+)
+def test_closed_form(levels, expected):
+    assert stackelberg_quantities(levels, 120, 12) == pytest.approx(expected)
+
+
+def test_closed_form_is_a_best_response_cascade():
+    """Brute force: with A=100, c=10, levels [0,1], the follower's best response to q0 is
+    (90 - q0)/2 and the leader's best q0 on a fine grid is 45."""
+    q0 = torch.linspace(0, 90, 9001, dtype=torch.float64)
+    q1 = (90 - q0) / 2
+    profit0 = (100 - q0 - q1 - 10) * q0
+    assert float(q0[profit0.argmax()]) == pytest.approx(45, abs=0.02)
+    assert stackelberg_quantities([0, 1], 100, 10) == pytest.approx([45, 22.5])
+    assert cournot_quantities(3, 100, 10) == pytest.approx([22.5] * 3)
+
+
+def test_step_rewards_and_info():
+    cfg = MarketConfig(levels=[0, 1], demand=120, cost=12, q_max=150, reward_scale=10)
+    env = MarketEnv(cfg, num_envs=3)
+    obs = env.reset(seed=0)
+    assert [o.shape for o in obs] == [(3, 1), (3, 1)]
+    # a = 2 q / q_max - 1
+    a0 = torch.full((3, 1), 2 * 54 / 150 - 1)
+    a1 = torch.full((3, 1), 2 * 27 / 150 - 1)
+    step = env.step([a0, a1])
+    torch.testing.assert_close(step.reward[:, 0], torch.full((3,), (120 - 81 - 12) * 54 / 10))
+    torch.testing.assert_close(step.reward[:, 1], torch.full((3,), (120 - 81 - 12) * 27 / 10))
+    assert step.terminated.all() and not step.truncated.any()
+    info = env.evaluation_info()
+    assert info["quantities"] == pytest.approx([54, 27], abs=1e-3)
+    assert info["stackelberg"] == [54, 27] and info["cournot_nash"] == [36, 36]
+    assert info["profits"] == pytest.approx([1458, 729], abs=0.1)
+
+
+def test_wrong_action_shape_is_reported():
+    env = MarketEnv(MarketConfig(), num_envs=2)
+    with pytest.raises(ValueError, match=r"role 1 has shape \(3, 1\), expected \(2, 1\)"):
+        env.step([torch.zeros(2, 1), torch.zeros(3, 1)])
+    with pytest.raises(ValueError, match="expected 2 action tensors"):
+        env.step([torch.zeros(2, 1)])
+
+
+def test_q_max_below_equilibrium_is_refused():
+    with pytest.raises(ValueError, match="q_max"):
+        MarketEnv(MarketConfig(q_max=40), num_envs=1)

@@ -1,0 +1,85 @@
+"""Alpha schedules against the formulas of SPEC 3.4 at p = 0, 0.25, 0.5, 1, 1.5."""
+
+import math
+
+import pytest
+
+from smarl.config import ConfigError, ScheduleConfig
+from smarl.registry import SCHEDULES, UnknownNameError
+from smarl.schedules import StaticConfig, make_schedule
+
+T = 1000
+P = [0.0, 0.25, 0.5, 1.0, 1.5]
+EXPECTED = {
+    "linear": [0.0, 0.25, 0.5, 1.0, 1.0],
+    "exp": [math.exp(1 - 1 / 1e-4), math.exp(1 - 16), math.exp(1 - 4), 1.0, 1.0],
+    "log": [
+        0.0,
+        1 - math.exp(-0.375),
+        1 - math.exp(-0.75),
+        1 - math.exp(-1.5),
+        1 - math.exp(-2.25),
+    ],
+    "step": [0.0, 0.25, 0.5, 1.0, 1.0],
+    "sigmoid": [
+        1 / (1 + math.exp(7.5)),
+        1 / (1 + math.exp(3.75)),
+        0.5,
+        1 / (1 + math.exp(-7.5)),
+        1 / (1 + math.exp(-15)),
+    ],
+}
+
+
+@pytest.mark.parametrize("name", sorted(EXPECTED))
+def test_schedule_values(name):
+    schedule = make_schedule(ScheduleConfig(name=name), total_steps=T)
+    for p, expected in zip(P, EXPECTED[name], strict=True):
+        assert schedule(int(p * T)) == pytest.approx(expected, rel=1e-12, abs=1e-300), (name, p)
+
+
+def test_step_fifths_and_log_at_one():
+    step = make_schedule(ScheduleConfig(name="step"), total_steps=T)
+    assert [step(t) for t in (0, 199, 200, 399, 400, 600, 799, 800, 999, 1000)] == [
+        0,
+        0,
+        0.25,
+        0.25,
+        0.5,
+        0.75,
+        0.75,
+        1,
+        1,
+        1,
+    ]
+    log = make_schedule(ScheduleConfig(name="log"), total_steps=T)
+    assert log(T) == pytest.approx(0.777, abs=1e-3)
+
+
+def test_alpha_max_and_horizon():
+    s = make_schedule(ScheduleConfig(name="linear", alpha_max=0.5, horizon=100), total_steps=T)
+    assert s(50) == pytest.approx(0.25) and s(1000) == pytest.approx(0.5)
+
+
+def test_static():
+    s = make_schedule(StaticConfig(alpha=0.3), total_steps=T)
+    assert s(0) == s(10**9) == pytest.approx(0.3)
+
+
+def test_every_registered_schedule_is_tested():
+    assert set(SCHEDULES.names()) == set(EXPECTED) | {"static"}
+
+
+@pytest.mark.parametrize("bad", [-0.1, 1.5])
+def test_alpha_outside_unit_interval_is_refused(bad):
+    with pytest.raises(ConfigError, match=r"alpha must be in \[0, 1\]"):
+        make_schedule(StaticConfig(alpha=bad), total_steps=T)
+    with pytest.raises(ConfigError, match=r"alpha_max must be in \[0, 1\]"):
+        make_schedule(ScheduleConfig(name="linear", alpha_max=bad), total_steps=T)
+
+
+def test_unknown_schedule_lists_valid_names():
+    with pytest.raises(
+        UnknownNameError, match="registered: exp, linear, log, sigmoid, static, step"
+    ):
+        make_schedule(ScheduleConfig(name="cosine"), total_steps=T)
