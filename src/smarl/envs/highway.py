@@ -69,6 +69,7 @@ from typing import Any
 
 import numpy as np
 import torch
+from hydra.core.config_store import ConfigStore
 from torch import Tensor
 
 from smarl.config import EnvConfig
@@ -80,7 +81,7 @@ from smarl.registry import ENVS
 class HighwayConfig(EnvConfig):
     """Highway settings (SPEC 5.4); lengths in m, speeds in m/s, angles in degrees."""
 
-    name: str = "highway"
+    name: str = "highway_easy"
     n_agents: int = 2  # learning vehicles; roles 0 (leader) .. n_agents - 1
     n_obstacles: int = 3  # obstacle vehicles (not trained)
     n_observed_obstacles: int = 3  # nearest obstacles per observation (at most n_obstacles)
@@ -192,7 +193,11 @@ def descending_ranks(values: Tensor) -> Tensor:
     return ahead.sum(dim=0)
 
 
-@ENVS.register("highway", config=HighwayConfig)
+# One implementation, two registered tasks (conf/env/highway_easy.yaml, highway_hard.yaml differ
+# in obstacle_offset); both YAML files list the shared schema ``env/highway_schema``.
+ConfigStore.instance().store(group=ENVS.group, name="highway_schema", node=HighwayConfig)
+
+
 @ENVS.register("highway_easy", config=HighwayConfig)
 @ENVS.register("highway_hard", config=HighwayConfig)
 class HighwayEnv(BatchedEnv):
