@@ -3,7 +3,9 @@
 Roles: ``agent`` first (the lone agent: level 0, the leader, team 0), then
 ``adversary_0..adversary_{A-1}`` (level 1, the followers, team 1). Physics: simple_push's
 (every agent size 0.05 and accel 5, no speed cap, agents collide with each other; landmarks
-do not collide). Each episode one landmark is the target.
+do not collide). Each episode one landmark is the target: drawn uniformly in reference mode
+(as mpe2), always landmark 0 in thesis mode (the landmarks are i.i.d., so the distribution is
+the same, and "target first" is the index order).
 
 Rewards (both modes; they are simple_push's): the agent gets ``-dist(agent, target)``; each
 adversary ``dist(agent, target) - dist(self, target)`` (not shared).
