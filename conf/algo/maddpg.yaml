@@ -6,6 +6,7 @@ defaults:
 name: maddpg
 actor_hidden: [64, 64]
 critic_hidden: [64, 64]
+activation: relu     # relu (thesis) | elu | silu | tanh
 actor_lr: 1.0e-3
 critic_lr: 1.0e-3
 gamma: 0.95

@@ -8,6 +8,7 @@ defaults:
 name: smarl
 actor_hidden: [64, 64]
 critic_hidden: [64, 64]
+activation: relu     # relu (thesis) | elu | silu | tanh
 actor_lr: 1.0e-3
 critic_lr: 1.0e-3
 gamma: 0.95

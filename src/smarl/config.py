@@ -42,6 +42,7 @@ class AlgoConfig:
     name: str = MISSING
     actor_hidden: list[int] = field(default_factory=lambda: [64, 64])
     critic_hidden: list[int] = field(default_factory=lambda: [64, 64])
+    activation: str = "relu"  # relu (thesis) | elu | silu | tanh, for actors and critics
     actor_lr: float = 1e-3
     critic_lr: float = 1e-3
     gamma: float = 0.95

@@ -15,11 +15,30 @@ import torch
 from torch import Tensor, nn
 
 
-def mlp(in_dim: int, hidden: Sequence[int], out_dim: int) -> nn.Sequential:
-    """ReLU MLP (SPEC 6)."""
+ACTIVATIONS: dict[str, type[nn.Module]] = {
+    "relu": nn.ReLU,  # the thesis's choice (SPEC 6)
+    # Smooth activations give smooth critics: a ReLU net's action-gradient is piecewise
+    # constant, which limits how exactly a policy gradient can locate an optimum.
+    "elu": nn.ELU,
+    "silu": nn.SiLU,
+    "tanh": nn.Tanh,
+}
+
+
+def activation(name: str) -> nn.Module:
+    try:
+        return ACTIVATIONS[name]()
+    except KeyError:
+        raise ValueError(
+            f"unknown activation {name!r}; valid: {', '.join(sorted(ACTIVATIONS))}"
+        ) from None
+
+
+def mlp(in_dim: int, hidden: Sequence[int], out_dim: int, act: str = "relu") -> nn.Sequential:
+    """An MLP with ``act`` between the layers (ReLU by default, SPEC 6)."""
     layers: list[nn.Module] = []
     for width in hidden:
-        layers += [nn.Linear(in_dim, width), nn.ReLU()]
+        layers += [nn.Linear(in_dim, width), activation(act)]
         in_dim = width
     layers.append(nn.Linear(in_dim, out_dim))
     return nn.Sequential(*layers)
@@ -28,9 +47,9 @@ def mlp(in_dim: int, hidden: Sequence[int], out_dim: int) -> nn.Sequential:
 class Actor(nn.Module):
     """Deterministic policy ``mu_i(o_i, a_L(i))`` with a tanh output in [-1, 1]."""
 
-    def __init__(self, in_dim: int, act_dim: int, hidden: Sequence[int]) -> None:
+    def __init__(self, in_dim: int, act_dim: int, hidden: Sequence[int], act: str = "relu") -> None:
         super().__init__()
-        self.net = mlp(in_dim, hidden, act_dim)
+        self.net = mlp(in_dim, hidden, act_dim, act)
 
     def forward(self, x: Tensor) -> Tensor:
         return torch.tanh(self.net(x))
@@ -52,12 +71,14 @@ class EnsembleLinear(nn.Module):
 class CriticEnsemble(nn.Module):
     """``N`` centralized critics ``Q_i(x, a_0, ..., a_N-1)``: ``[N, B, D]`` -> ``[N, B]``."""
 
-    def __init__(self, members: int, in_dim: int, hidden: Sequence[int]) -> None:
+    def __init__(
+        self, members: int, in_dim: int, hidden: Sequence[int], act: str = "relu"
+    ) -> None:
         super().__init__()
         self.members = members
         layers: list[nn.Module] = []
         for width in hidden:
-            layers += [EnsembleLinear(members, in_dim, width), nn.ReLU()]
+            layers += [EnsembleLinear(members, in_dim, width), activation(act)]
             in_dim = width
         layers.append(EnsembleLinear(members, in_dim, 1))
         self.net = nn.Sequential(*layers)

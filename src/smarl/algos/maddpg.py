@@ -69,11 +69,12 @@ class MADDPG(Algorithm):
                 self.hierarchy.policy_input_dim(i, spec.obs_dims, spec.act_dims),
                 spec.act_dims[i],
                 cfg.actor_hidden,
+                cfg.activation,
             )
             for i in range(self.n)
         ).to(self.device)
         critic_in = sum(spec.obs_dims) + sum(spec.act_dims)
-        self.critic = CriticEnsemble(self.n, critic_in, cfg.critic_hidden).to(self.device)
+        self.critic = CriticEnsemble(self.n, critic_in, cfg.critic_hidden, cfg.activation).to(self.device)
         self.target_actors = copy.deepcopy(self.actors).requires_grad_(False)
         self.target_critic = copy.deepcopy(self.critic).requires_grad_(False)
         # Adam is elementwise: one optimiser over all actors equals one optimiser per actor.
