@@ -21,7 +21,7 @@ log_interval: 1000
 checkpoint_interval: 0    # 0 = only at the end
 keep_checkpoints: 3
 progress: null            # null = progress bar only on a terminal
-torch_threads: 0
+torch_threads: 1         # small nets and batched envs are fastest on one thread here; 0 = torch default
 
 hydra:
   run:

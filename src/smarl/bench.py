@@ -64,6 +64,8 @@ def env_steps_per_s(
 
 
 def bench_env(args: argparse.Namespace) -> dict[str, Any]:
+    if args.threads > 0:
+        torch.set_num_threads(args.threads)
     steps = args.steps or max(20, min(2000, 200_000 // args.batch))
     ours = env_steps_per_s(args.env, args.batch, steps, args.seed, args.overrides)
     result: dict[str, Any] = {
@@ -100,6 +102,10 @@ def main(argv: list[str] | None = None) -> None:
     p_env.add_argument("--reference", default=None, help=f"one of {BENCH_REFERENCES.names()}")
     p_env.add_argument("--reference-steps", type=int, default=0)
     p_env.add_argument("--seed", type=int, default=0)
+    p_env.add_argument(
+        "--threads", type=int, default=1,
+        help="torch threads (1: fastest on a small shared CPU; the references are single-threaded)",
+    )
     p_env.add_argument("overrides", nargs="*", help="Hydra overrides for the env, e.g. env.x=1")
     args = parser.parse_args(argv)
     result = bench_train(args.overrides) if args.command == "train" else bench_env(args)

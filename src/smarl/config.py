@@ -75,7 +75,7 @@ class Config:
     checkpoint_interval: int = 0  # env steps between checkpoints; 0 = only at the end
     keep_checkpoints: int = 3
     progress: bool | None = None  # progress bar; None = only when stderr is a terminal
-    torch_threads: int = 0  # 0 = leave torch's default
+X
 
 
 def register_root_schema() -> None:

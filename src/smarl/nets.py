@@ -14,7 +14,6 @@ from collections.abc import Sequence
 import torch
 from torch import Tensor, nn
 
-
 ACTIVATIONS: dict[str, type[nn.Module]] = {
     "relu": nn.ReLU,  # the thesis's choice (SPEC 6)
     # Smooth activations give smooth critics: a ReLU net's action-gradient is piecewise
@@ -71,9 +70,7 @@ class EnsembleLinear(nn.Module):
 class CriticEnsemble(nn.Module):
     """``N`` centralized critics ``Q_i(x, a_0, ..., a_N-1)``: ``[N, B, D]`` -> ``[N, B]``."""
 
-    def __init__(
-        self, members: int, in_dim: int, hidden: Sequence[int], act: str = "relu"
-    ) -> None:
+    def __init__(self, members: int, in_dim: int, hidden: Sequence[int], act: str = "relu") -> None:
         super().__init__()
         self.members = members
         layers: list[nn.Module] = []

@@ -74,7 +74,9 @@ class MADDPG(Algorithm):
             for i in range(self.n)
         ).to(self.device)
         critic_in = sum(spec.obs_dims) + sum(spec.act_dims)
-        self.critic = CriticEnsemble(self.n, critic_in, cfg.critic_hidden, cfg.activation).to(self.device)
+        self.critic = CriticEnsemble(self.n, critic_in, cfg.critic_hidden, cfg.activation).to(
+            self.device
+        )
         self.target_actors = copy.deepcopy(self.actors).requires_grad_(False)
         self.target_critic = copy.deepcopy(self.critic).requires_grad_(False)
         # Adam is elementwise: one optimiser over all actors equals one optimiser per actor.
