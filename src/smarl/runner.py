@@ -260,9 +260,8 @@ class Runner:
                 for key, value in self.metrics.pop_means():
                     self.log_per_role(writer, f"train/{key}", value)
                 if recent is not None:
-                    bar.set_postfix_str(
-                        " ".join(f"{n}={v:.3g}" for n, v in zip(self.names, recent.tolist(), strict=True))
-                    )
+                    pairs = zip(self.names, recent.tolist(), strict=True)
+                    bar.set_postfix_str(" ".join(f"{n}={v:.3g}" for n, v in pairs))
                 next_log += int(cfg.log_interval)
             if self.env_steps >= next_eval and self.env_steps < total:
                 result = evaluate(self.algo, self.eval_env, int(cfg.seed) + EVAL_SEED_OFFSET)
