@@ -75,7 +75,7 @@ class Config:
     checkpoint_interval: int = 0  # env steps between checkpoints; 0 = only at the end
     keep_checkpoints: int = 3
     progress: bool | None = None  # progress bar; None = only when stderr is a terminal
-X
+    torch_threads: int = 1  # one is fastest for these sizes on a small CPU; 0 = torch default
 
 
 def register_root_schema() -> None:
