@@ -83,3 +83,14 @@ def test_unknown_schedule_lists_valid_names():
         UnknownNameError, match="registered: exp, linear, log, sigmoid, static, step"
     ):
         make_schedule(ScheduleConfig(name="cosine"), total_steps=T)
+
+
+def test_schedule_figure_draws_every_schedule(tmp_path):
+    import matplotlib.image as mpimg
+
+    from smarl.schedule_plot import plot_schedules
+
+    path = tmp_path / "schedules.png"
+    assert plot_schedules(str(path)) == SCHEDULES.names()
+    image = mpimg.imread(path)
+    assert image.shape[0] > 100 and image.shape[1] > 100

@@ -6,7 +6,7 @@ defaults:
 name: maddpg
 actor_hidden: [64, 64]
 critic_hidden: [64, 64]
-activation: relu     # relu (thesis) | elu | silu | tanh
+activation: elu      # elu (smooth critics: exact equilibria) | relu (thesis) | silu | tanh
 actor_lr: 1.0e-3
 critic_lr: 1.0e-3
 gamma: 0.95
@@ -14,5 +14,5 @@ tau: 0.01
 grad_clip: 0.5
 exploration: gaussian
 noise_std: 0.3
-noise_std_final: 0.05
+noise_std_final: 0.1
 noise_anneal: 0.5

@@ -8,7 +8,7 @@ defaults:
 name: smarl
 actor_hidden: [64, 64]
 critic_hidden: [64, 64]
-activation: relu     # relu (thesis) | elu | silu | tanh
+activation: elu      # elu (smooth critics: exact equilibria) | relu (thesis) | silu | tanh
 actor_lr: 1.0e-3
 critic_lr: 1.0e-3
 gamma: 0.95
@@ -16,7 +16,7 @@ tau: 0.01
 grad_clip: 0.5
 exploration: gaussian
 noise_std: 0.3
-noise_std_final: 0.05
+noise_std_final: 0.1
 noise_anneal: 0.5
 follower_scale: alpha_over_m   # alpha_over_m (thesis eq. 4.2) | alpha
 follower_norm: unit            # unit (thesis eq. 4.3) | cap (author's code) | none
