@@ -5,8 +5,13 @@ on any registered :class:`~smarl.envs.BatchedEnv` through their interfaces. One 
 all ``num_envs`` copies once (``num_envs`` environment steps); updates are due at the rate
 ``updates_per_step`` per environment step once ``warmup_steps`` are collected.
 
-Everything a run produces goes into its run folder: TensorBoard events (``tb/``), checkpoints
-(``checkpoints/``) and ``summary.json``; Hydra adds the composed config in ``.hydra/``.
+Everything a run produces goes into its run folder: TensorBoard events (``tb/``, with the
+HParams summary in ``tb/hparams``), checkpoints (``checkpoints/``) and ``summary.json``; Hydra
+adds the composed config in ``.hydra/``.
+
+Resuming is exact: a checkpoint (written at the end of a loop iteration) holds everything the
+rest of the run depends on (:meth:`Runner.state_dict`), so a run killed after a checkpoint and
+resumed from it ends with the same summary, bit for bit on CPU, as one never interrupted.
 """
 
 from __future__ import annotations
@@ -15,6 +20,7 @@ import json
 import math
 import os
 import random
+import shutil
 import sys
 import time
 from collections import deque
@@ -31,12 +37,26 @@ from tqdm import tqdm
 
 from smarl.algos.base import Algorithm, TrainContext
 from smarl.buffer import ReplayBuffer
+from smarl.checkpoint import (
+    CHECKPOINT_DIR,
+    RESUME_FREE_KEYS,
+    capture_rng,
+    check_same_run,
+    config_container,
+    load_latest,
+    restore_rng,
+    save_checkpoint,
+)
 from smarl.config import ConfigError
 from smarl.envs.base import BatchedEnv
 from smarl.registry import ALGOS, ENVS, load_plugins
 from smarl.schedules import make_schedule
 
 EVAL_SEED_OFFSET = 1_000_003  # evaluation episodes use their own, fixed random stream
+# summary.json fields that depend on the machine and the clock, not on the seed: everything
+# else in a summary is reproduced exactly by a rerun or a resumed run.
+VOLATILE_SUMMARY_KEYS = ("wall_s", "env_steps_per_s", "updates_per_s", "update_s", "process")
+STATE_VERSION = 1
 
 
 def _to_object(node: Any) -> Any:
@@ -54,11 +74,14 @@ def validate(cfg: DictConfig) -> None:
         raise ConfigError(
             f"num_envs ({cfg.num_envs}) is larger than buffer_size ({cfg.buffer_size})"
         )
-    for key in ("total_steps", "num_envs", "batch_size", "eval_episodes"):
+    for key in ("total_steps", "num_envs", "batch_size", "eval_episodes", "keep_checkpoints"):
         if cfg[key] < 1:
             raise ConfigError(f"{key} must be >= 1, got {cfg[key]}")
     if cfg.updates_per_step < 0:
         raise ConfigError(f"updates_per_step must be >= 0, got {cfg.updates_per_step}")
+    for key in ("log_interval", "eval_interval", "checkpoint_interval"):
+        if cfg[key] < 0 or (key == "log_interval" and cfg[key] == 0):
+            raise ConfigError(f"{key} must be {'>= 1' if key == 'log_interval' else '>= 0'}")
 
 
 def seed_everything(seed: int) -> None:
@@ -85,17 +108,28 @@ def make_algo(cfg: DictConfig, env: BatchedEnv) -> Algorithm:
 
 
 @torch.no_grad()
-def evaluate(algo: Algorithm, env: BatchedEnv, seed: int) -> dict[str, Any]:
-    """One deterministic (greedy) episode in each copy of ``env``; returns per-role statistics."""
+def evaluate(
+    algo: Algorithm, env: BatchedEnv, seed: int, frames: list[np.ndarray] | None = None
+) -> dict[str, Any]:
+    """One deterministic (greedy) episode in each copy of ``env``; returns per-role statistics.
+
+    With ``frames`` given, ``env.render(0)`` of copy 0 is appended at the start and after every
+    step while its episode runs (its terminal state is not shown: a finished copy has already
+    been reset when ``step`` returns).
+    """
     obs = env.reset(seed=seed)
     n = env.spec.n_roles
     returns = torch.zeros(env.num_envs, n, device=env.device)
     active = torch.ones(env.num_envs, dtype=torch.bool, device=env.device)
+    if frames is not None:
+        frames.append(env.render(0))
     for _ in range(env.spec.episode_length):
         step = env.step(algo.act(obs, explore=False))
         returns += step.reward * active.unsqueeze(1)
         active &= ~step.done
         obs = step.obs
+        if frames is not None and bool(active[0]):
+            frames.append(env.render(0))
         if not active.any():
             break
     std = returns.std(dim=0) if env.num_envs > 1 else torch.zeros(n)
@@ -125,6 +159,20 @@ class EpisodeTracker:
     def recent_mean(self) -> Tensor | None:
         return torch.stack(list(self.finished)).mean(dim=0) if self.finished else None
 
+    def state_dict(self) -> dict[str, Any]:
+        finished = (
+            torch.stack(list(self.finished))
+            if self.finished
+            else self.running.new_zeros(0, self.running.shape[1])
+        )
+        return {"running": self.running.clone(), "finished": finished, "episodes": self.episodes}
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        self.running = state["running"].to(self.running.device).clone()
+        self.finished.clear()
+        self.finished.extend(state["finished"].to(self.running.device).unbind(0))
+        self.episodes = int(state["episodes"])
+
 
 class MetricAccumulator:
     """Means of the algorithm's diagnostics between two log writes, without a sync per update."""
@@ -141,11 +189,57 @@ class MetricAccumulator:
             yield key, torch.stack(values).float().mean(dim=0)
         self.values = {}
 
+    def state_dict(self) -> dict[str, Tensor]:
+        return {key: torch.stack(values) for key, values in self.values.items()}
+
+    def load_state_dict(self, state: dict[str, Tensor]) -> None:
+        self.values = {key: list(stacked.unbind(0)) for key, stacked in state.items()}
+
+
+def _json_number(value: float) -> float | None:
+    """JSON has no NaN: roles a diagnostic does not apply to (SMARL's L_f of a follower) -> null."""
+    return None if math.isnan(value) else value
+
+
+def _compact(obj: Any) -> Any:
+    """Copy tensors that view a larger storage (replay rows up to ``size``, observation splits),
+    so a checkpoint holds only the data, not the whole preallocated storage."""
+    if isinstance(obj, Tensor):
+        return obj.clone() if obj.untyped_storage().nbytes() > obj.nbytes else obj
+    if isinstance(obj, dict):
+        return {key: _compact(value) for key, value in obj.items()}
+    if isinstance(obj, list | tuple):
+        return type(obj)(_compact(value) for value in obj)
+    return obj
+
+
+def hyperparameters(cfg: DictConfig) -> dict[str, Any]:
+    """The run's settings as flat ``key -> int | float | str | bool`` for TensorBoard HParams."""
+    flat: dict[str, Any] = {}
+
+    def visit(prefix: str, node: Any) -> None:
+        if isinstance(node, dict):
+            for key, value in node.items():
+                visit(f"{prefix}{key}.", value)
+            return
+        key = prefix[:-1]
+        flat[key] = node if isinstance(node, bool | int | float | str) else str(node)
+
+    container = config_container(cfg)
+    for key in (*RESUME_FREE_KEYS, "hydra", "device", "torch_threads"):
+        container.pop(key, None)
+    visit("", container)
+    return flat
+
 
 class Runner:
-    """Trains one algorithm on one env as configured by ``cfg``, writing into ``run_dir``."""
+    """Trains one algorithm on one env as configured by ``cfg``, writing into ``run_dir``.
 
-    def __init__(self, cfg: DictConfig, run_dir: str | Path) -> None:
+    ``resume=True`` continues from the newest checkpoint in ``run_dir`` that verifies (or
+    starts from the beginning if there is none), appending to the run's TensorBoard logs.
+    """
+
+    def __init__(self, cfg: DictConfig, run_dir: str | Path, resume: bool = False) -> None:
         load_plugins()
         validate(cfg)
         self.cfg = cfg
@@ -168,6 +262,92 @@ class Runner:
         self.updates = 0
         self.episodes = EpisodeTracker(self.env.num_envs, self.spec.n_roles, self.env.device)
         self.metrics = MetricAccumulator()
+        # Loop position: what is due next, and what the last log window measured.
+        self.obs: list[Tensor] | None = None  # the rollout's current observation per role
+        self.next_log = int(cfg.log_interval)
+        self.next_eval = int(cfg.eval_interval) if cfg.eval_interval > 0 else None
+        self.next_ckpt = int(cfg.checkpoint_interval) if cfg.checkpoint_interval > 0 else None
+        self.last_log_step = 0
+        self.last_window: dict[str, list[float | None]] = {}  # metric means of the last window
+        self.final_eval: dict[str, Any] | None = None
+        self.elapsed_s = 0.0  # training wall time of earlier segments (resumed runs)
+        self.update_s = 0.0
+        self.resume = resume
+        self.resumed_from: Path | None = None
+        if resume:
+            found = load_latest(self.run_dir / CHECKPOINT_DIR)
+            if found is None:
+                print(f"smarl: no checkpoint in {self.run_dir}, starting over", file=sys.stderr)
+            else:
+                self.load_state_dict(found[1], where=found[0])
+                self.resumed_from = found[0]
+
+    # ------------------------------------------------------------------ state
+    def state_dict(self) -> dict[str, Any]:
+        """Everything the rest of the run depends on (taken at the end of an iteration)."""
+        return _compact(
+            {
+                "version": STATE_VERSION,
+                "config": config_container(self.cfg),
+                "algo": self.algo.state_dict(),
+                "buffer": self.buffer.state_dict(),
+                "env": self.env.state_dict(),
+                "eval_env": self.eval_env.state_dict(),
+                "warmup_rng": self.warmup_rng.get_state(),
+                "global_rng": capture_rng(),
+                "obs": None if self.obs is None else [o.clone() for o in self.obs],
+                "episodes": self.episodes.state_dict(),
+                "metrics": self.metrics.state_dict(),
+                "loop": {
+                    "env_steps": self.env_steps,
+                    "updates": self.updates,
+                    "next_log": self.next_log,
+                    "next_eval": self.next_eval,
+                    "next_ckpt": self.next_ckpt,
+                    "last_log_step": self.last_log_step,
+                    "last_window": self.last_window,
+                    "final_eval": self.final_eval,
+                    "elapsed_s": self.elapsed_s,
+                    "update_s": self.update_s,
+                },
+            }
+        )
+
+    def load_state_dict(self, state: dict[str, Any], where: Path | None = None) -> None:
+        if state.get("version") != STATE_VERSION:
+            raise ConfigError(f"checkpoint {where}: runner state version {state.get('version')}")
+        check_same_run(state["config"], config_container(self.cfg), where or self.run_dir)
+        self.algo.load_state_dict(state["algo"])
+        self.buffer.load_state_dict(state["buffer"])
+        self.env.load_state_dict(state["env"])
+        self.eval_env.load_state_dict(state["eval_env"])
+        self.warmup_rng.set_state(state["warmup_rng"])
+        device = self.env.device
+        self.obs = None if state["obs"] is None else [o.to(device) for o in state["obs"]]
+        self.episodes.load_state_dict(state["episodes"])
+        self.metrics.load_state_dict(state["metrics"])
+        loop = state["loop"]
+        self.env_steps, self.updates = int(loop["env_steps"]), int(loop["updates"])
+        self.next_log, self.next_eval = loop["next_log"], loop["next_eval"]
+        self.next_ckpt, self.last_log_step = loop["next_ckpt"], loop["last_log_step"]
+        self.last_window, self.final_eval = loop["last_window"], loop["final_eval"]
+        self.elapsed_s, self.update_s = float(loop["elapsed_s"]), float(loop["update_s"])
+        restore_rng(state["global_rng"])  # last: nothing after it may draw from them
+
+    def save_checkpoint(self, writer: SummaryWriter | None = None) -> Path:
+        """Write ``checkpoints/step_<n>.pt`` (+ sidecar) and keep the last ``keep_checkpoints``.
+
+        The TensorBoard writer is flushed first, so every event up to this step is on disk
+        before the checkpoint a resumed run would continue from.
+        """
+        if writer is not None:
+            writer.flush()
+        return save_checkpoint(
+            self.run_dir / CHECKPOINT_DIR,
+            self.state_dict(),
+            self.env_steps,
+            int(self.cfg.keep_checkpoints),
+        )
 
     # ------------------------------------------------------------------ logging helpers
     def log_per_role(self, writer: SummaryWriter, tag: str, values: Any) -> None:
@@ -179,6 +359,34 @@ class Runner:
             if not math.isnan(value):
                 writer.add_scalar(f"{tag}/{name}", value, self.env_steps)
 
+    def write_log(self, writer: SummaryWriter) -> str | None:
+        """Training returns and the means of the diagnostics since the last write."""
+        recent = self.episodes.recent_mean()
+        if recent is not None:
+            self.log_per_role(writer, "train/return", recent)
+        window = {}
+        for key, value in self.metrics.pop_means():
+            self.log_per_role(writer, f"train/{key}", value)
+            window[key] = [_json_number(float(v)) for v in value.flatten().tolist()]
+        if window:
+            self.last_window = window
+        self.last_log_step = self.env_steps
+        if recent is None:
+            return None
+        pairs = zip(self.names, recent.tolist(), strict=True)
+        return " ".join(f"{n}={v:.3g}" for n, v in pairs)
+
+    def log_hparams(self, writer: SummaryWriter, final: dict[str, Any]) -> None:
+        """The run's settings and final eval returns for TensorBoard's HParams view."""
+        returns = final["return_mean"]
+        metrics = {f"hparams/final_return/{n}": r for n, r in zip(self.names, returns, strict=True)}
+        metrics["hparams/final_return_mean"] = sum(returns) / len(returns)
+        folder = self.run_dir / "tb" / "hparams"
+        shutil.rmtree(folder, ignore_errors=True)  # one session per run, also when resumed
+        writer.add_hparams(
+            hyperparameters(self.cfg), metrics, run_name="hparams", global_step=self.env_steps
+        )
+
     def random_actions(self) -> list[Tensor]:
         return [
             torch.rand(self.env.num_envs, d, generator=self.warmup_rng, device=self.env.device)
@@ -187,41 +395,32 @@ class Runner:
             for d in self.spec.act_dims
         ]
 
-    def save_checkpoint(self) -> Path:
-        """Write ``checkpoints/step_<n>.pt`` atomically and keep the last ``keep_checkpoints``."""
-        folder = self.run_dir / "checkpoints"
-        folder.mkdir(exist_ok=True)
-        path = folder / f"step_{self.env_steps:012d}.pt"
-        state = {
-            "algo": self.algo.state_dict(),
-            "env_steps": self.env_steps,
-            "updates": self.updates,
-            "config": OmegaConf.to_container(self.cfg, resolve=True),
-        }
-        tmp = path.with_suffix(".tmp")
-        torch.save(state, tmp)
-        os.replace(tmp, path)  # atomic: a kill never leaves a half-written latest checkpoint
-        for old in sorted(folder.glob("step_*.pt"))[: -max(int(self.cfg.keep_checkpoints), 1)]:
-            old.unlink()
-        return path
-
     # ------------------------------------------------------------------ the loop
     def train(self) -> dict[str, Any]:
         cfg = self.cfg
         total = int(cfg.total_steps)
         batch_envs = self.env.num_envs
+        eval_seed = int(cfg.seed) + EVAL_SEED_OFFSET
         show_progress = sys.stderr.isatty() if cfg.progress is None else bool(cfg.progress)
-        writer = SummaryWriter(log_dir=str(self.run_dir / "tb"))
-        next_log = int(cfg.log_interval)
-        next_eval = int(cfg.eval_interval) if cfg.eval_interval > 0 else math.inf
-        next_ckpt = int(cfg.checkpoint_interval) if cfg.checkpoint_interval > 0 else math.inf
-        update_time = 0.0
-        steps_at_log, updates_at_log, time_at_log = 0, 0, time.perf_counter()
+        # A resumed run drops the events a killed process wrote after its checkpoint.
+        purge_step = self.env_steps + 1 if self.resume else None
+        writer = SummaryWriter(log_dir=str(self.run_dir / "tb"), purge_step=purge_step)
+        steps_at_log, updates_at_log = self.env_steps, self.updates
+        time_at_log = time.perf_counter()
+        started_unix = time.time()
 
-        obs = self.env.reset(seed=int(cfg.seed))
+        if self.obs is None:
+            self.obs = self.env.reset(seed=int(cfg.seed))
         start = time.perf_counter()
-        bar = tqdm(total=total, disable=not show_progress, unit="step", dynamic_ncols=True)
+        bar = tqdm(
+            total=total,
+            initial=self.env_steps,
+            disable=not show_progress,
+            unit="step",
+            dynamic_ncols=True,
+        )
         while self.env_steps < total:
+            obs = self.obs
             self.algo.set_progress(self.env_steps)
             self.algo.observe(obs)
             if self.env_steps < cfg.warmup_steps:
@@ -233,7 +432,7 @@ class Runner:
                 obs, actions, step.reward, step.next_obs, step.terminated, step.next_role
             )
             self.episodes.add(step.reward, step.done)
-            obs = step.obs
+            self.obs = step.obs
             self.env_steps += batch_envs
             bar.update(batch_envs)
 
@@ -245,56 +444,71 @@ class Runner:
                 for _ in range(due):
                     self.metrics.add(self.algo.update(self.buffer.sample(int(cfg.batch_size))))
                     self.updates += 1
-                update_time += time.perf_counter() - t0
+                self.update_s += time.perf_counter() - t0
 
-            if self.env_steps >= next_log:
+            if self.env_steps >= self.next_log:
                 now = time.perf_counter()
-                steps_per_s = (self.env_steps - steps_at_log) / max(now - time_at_log, 1e-9)
-                updates_per_s = (self.updates - updates_at_log) / max(now - time_at_log, 1e-9)
-                steps_at_log, updates_at_log, time_at_log = self.env_steps, self.updates, now
+                elapsed = max(now - time_at_log, 1e-9)
+                steps_per_s = (self.env_steps - steps_at_log) / elapsed
                 writer.add_scalar("perf/env_steps_per_s", steps_per_s, self.env_steps)
+                updates_per_s = (self.updates - updates_at_log) / elapsed
                 writer.add_scalar("perf/updates_per_s", updates_per_s, self.env_steps)
-                recent = self.episodes.recent_mean()
-                if recent is not None:
-                    self.log_per_role(writer, "train/return", recent)
-                for key, value in self.metrics.pop_means():
-                    self.log_per_role(writer, f"train/{key}", value)
-                if recent is not None:
-                    pairs = zip(self.names, recent.tolist(), strict=True)
-                    bar.set_postfix_str(" ".join(f"{n}={v:.3g}" for n, v in pairs))
-                next_log += int(cfg.log_interval)
-            if self.env_steps >= next_eval and self.env_steps < total:
-                result = evaluate(self.algo, self.eval_env, int(cfg.seed) + EVAL_SEED_OFFSET)
+                steps_at_log, updates_at_log, time_at_log = self.env_steps, self.updates, now
+                postfix = self.write_log(writer)
+                if postfix is not None:
+                    bar.set_postfix_str(postfix)
+                self.next_log += int(cfg.log_interval)
+            if self.next_eval is not None and self.next_eval <= self.env_steps < total:
+                result = evaluate(self.algo, self.eval_env, eval_seed)
                 self.log_per_role(writer, "eval/return", result["return_mean"])
-                next_eval += int(cfg.eval_interval)
-            if self.env_steps >= next_ckpt and self.env_steps < total:
-                self.save_checkpoint()
-                next_ckpt += int(cfg.checkpoint_interval)
+                self.next_eval += int(cfg.eval_interval)
+            if self.next_ckpt is not None and self.next_ckpt <= self.env_steps < total:
+                self.next_ckpt += int(cfg.checkpoint_interval)
+                self.save_checkpoint(writer)
         bar.close()
-        wall = time.perf_counter() - start
 
-        final = evaluate(self.algo, self.eval_env, int(cfg.seed) + EVAL_SEED_OFFSET)
-        self.log_per_role(writer, "eval/return", final["return_mean"])
-        self.save_checkpoint()
+        if self.final_eval is None:  # not yet done (a resumed final checkpoint has it)
+            if self.env_steps > self.last_log_step or self.metrics.values:
+                self.write_log(writer)  # the last, partial window
+            self.final_eval = evaluate(self.algo, self.eval_env, eval_seed)
+            self.log_per_role(writer, "eval/return", self.final_eval["return_mean"])
+            self.elapsed_s += time.perf_counter() - start
+            self.save_checkpoint(writer)
+        else:
+            self.elapsed_s += time.perf_counter() - start
+        final = self.final_eval
+        self.log_hparams(writer, final)
         writer.close()
+        wall = max(self.elapsed_s, 1e-9)
         summary = {
             "algo": cfg.algo.name,
             "env": cfg.env.name,
             "seed": int(cfg.seed),
             "roles": self.names,
+            "levels": list(self.spec.levels),
             "env_steps": self.env_steps,
             "updates": self.updates,
             "episodes": self.episodes.episodes,
             "wall_s": round(wall, 3),
             "env_steps_per_s": round(self.env_steps / wall, 2),
             "updates_per_s": round(self.updates / wall, 2),
-            "update_s": round(update_time, 3),
+            "update_s": round(self.update_s, 3),
+            "losses": {k: v for k, v in self.last_window.items() if "loss" in k},
             "eval": final,
+            "process": {
+                "pid": os.getpid(),
+                "started_unix": round(started_unix, 3),
+                "finished_unix": round(time.time(), 3),
+                "resumed_from": None if self.resumed_from is None else str(self.resumed_from),
+            },
         }
         (self.run_dir / "summary.json").write_text(json.dumps(summary, indent=2))
         return summary
 
 
-def train(cfg: DictConfig, run_dir: str | Path) -> dict[str, Any]:
-    """Train as configured, writing everything into ``run_dir``; returns the summary."""
-    return Runner(cfg, run_dir).train()
+def train(cfg: DictConfig, run_dir: str | Path, resume: bool = False) -> dict[str, Any]:
+    """Train as configured, writing everything into ``run_dir``; returns the summary.
+
+    ``resume=True`` continues the run already in ``run_dir`` from its newest valid checkpoint.
+    """
+    return Runner(cfg, run_dir, resume=resume).train()
