@@ -1,0 +1,67 @@
+"""End to end on the market game (SPEC 5.1): the learned quantities against the closed form.
+
+MADDPG must find Cournot-Nash; SMARL with the exact gradient (scale alpha, norm none, static
+alpha 1: ``+experiment=stackelberg_exact``) must find the Stackelberg point of whatever level
+structure the env has. Quantities are read from ``summary.json`` and must be within 5%.
+"""
+
+import json
+
+import pytest
+
+from smarl.runner import train
+
+QUIET = ["progress=false", "eval_interval=0"]
+
+
+def learned(compose, tmp_path, overrides):
+    train(compose([*QUIET, *overrides]), tmp_path)
+    return json.loads((tmp_path / "summary.json").read_text())["eval"]["info"]
+
+
+def assert_within(quantities, target, rel=0.05):
+    assert len(quantities) == len(target)
+    for q, t in zip(quantities, target, strict=True):
+        assert q == pytest.approx(t, rel=rel), f"learned {quantities}, expected {target}"
+
+
+def test_maddpg_reaches_cournot_nash(compose, tmp_path):
+    info = learned(compose, tmp_path, ["algo=maddpg", "seed=0"])
+    assert info["cournot_nash"] == [36.0, 36.0]
+    assert_within(info["quantities"], info["cournot_nash"])
+
+
+def test_smarl_exact_finds_stackelberg(compose, tmp_path):
+    info = learned(compose, tmp_path, ["+experiment=stackelberg_exact", "seed=0"])
+    assert info["stackelberg"] == [54.0, 27.0]
+    assert_within(info["quantities"], info["stackelberg"])
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_smarl_exact_finds_stackelberg_every_seed(compose, tmp_path, seed):
+    info = learned(compose, tmp_path, ["+experiment=stackelberg_exact", f"seed={seed}"])
+    assert_within(info["quantities"], info["stackelberg"])
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    "env_overrides",
+    [
+        ["env.levels=[0,1,2]"],
+        ["env.levels=[0,1,1]"],
+        ["env.levels=[0,0,1]"],
+        ["env.demand=100", "env.cost=10"],
+    ],
+    ids=["3-levels", "1-leader-2-followers", "2-leaders-1-follower", "other-prices"],
+)
+def test_smarl_exact_finds_stackelberg_other_structures(compose, tmp_path, env_overrides):
+    info = learned(compose, tmp_path, ["+experiment=stackelberg_exact", *env_overrides])
+    assert_within(info["quantities"], info["stackelberg"])
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("levels", ["[0,0,0]", "[0,1]"])
+def test_maddpg_reaches_cournot_nash_other_structures(compose, tmp_path, levels):
+    info = learned(compose, tmp_path, ["algo=maddpg", f"env.levels={levels}"])
+    assert_within(info["quantities"], info["cournot_nash"])
