@@ -12,7 +12,13 @@ critic_lr: 1.0e-3
 gamma: 0.95
 tau: 0.01
 grad_clip: 0.5
-exploration: gaussian
+exploration: gaussian   # gaussian | param_noise
 noise_std: 0.3
 noise_std_final: 0.1
 noise_anneal: 0.5
+param_noise_std: 0.2      # initial weight-noise sigma (thesis sec. 5.2)
+param_noise_target: 0.2   # target RMS action distance between perturbed and clean policy
+param_noise_adapt: 1.01   # sigma *= or /= this after every exploring step
+param_noise_interval: 0   # exploring steps between new perturbations; 0 = one episode
+obs_norm: false           # running mean/std per role and feature, clipped (SPEC 6)
+obs_norm_clip: 5.0

@@ -42,16 +42,27 @@ class AlgoConfig:
     name: str = MISSING
     actor_hidden: list[int] = field(default_factory=lambda: [64, 64])
     critic_hidden: list[int] = field(default_factory=lambda: [64, 64])
-    activation: str = "relu"  # relu (thesis) | elu | silu | tanh, for actors and critics
+    # Hidden activation of actors and critics: elu | relu (the thesis's) | silu | tanh. Smooth
+    # activations make the critic's action-gradient smooth, which the policy gradient needs to
+    # land on an equilibrium exactly (measured on the market game, see README).
+    activation: str = "elu"
     actor_lr: float = 1e-3
     critic_lr: float = 1e-3
     gamma: float = 0.95
     tau: float = 0.01  # Polyak rate: theta' <- tau * theta + (1 - tau) * theta'
     grad_clip: float = 0.5  # max L2 norm per agent's gradient; 0 disables clipping
-    exploration: str = "gaussian"
+    exploration: str = "gaussian"  # gaussian (action noise) | param_noise (smarl.exploration)
     noise_std: float = 0.3  # Gaussian action noise at the start of training
-    noise_std_final: float = 0.05  # ... annealed linearly to this value
+    noise_std_final: float = 0.1  # ... annealed linearly to this value
     noise_anneal: float = 0.5  # ... over this fraction of total_steps
+    # exploration=param_noise: adaptive parameter noise (thesis sec. 5.2; Plappert et al. 2018)
+    param_noise_std: float = 0.2  # initial sigma of the weight noise (the thesis's 0.2)
+    param_noise_target: float = 0.2  # target RMS action distance, perturbed vs unperturbed policy
+    param_noise_adapt: float = 1.01  # sigma is multiplied / divided by this after every step
+    param_noise_interval: int = 0  # exploring steps between new perturbations; 0 = one episode
+    # Running observation normalisation (SPEC 6, author's code; smarl.normalization)
+    obs_norm: bool = False
+    obs_norm_clip: float = 5.0  # normalised observations are clipped to [-clip, clip]
 
 
 @dataclass
@@ -76,6 +87,9 @@ class Config:
     keep_checkpoints: int = 3
     progress: bool | None = None  # progress bar; None = only when stderr is a terminal
     torch_threads: int = 1  # one is fastest for these sizes on a small CPU; 0 = torch default
+    # A run folder to continue (smarl-run resume=<run folder>): its saved config and newest valid
+    # checkpoint are used, in that folder; see README "Resume". null = a new run.
+    resume: str | None = None
 
 
 def register_root_schema() -> None:

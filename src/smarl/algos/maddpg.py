@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import copy
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import torch
@@ -25,9 +25,10 @@ from torch import Tensor, nn
 from smarl.algos.base import Algorithm, TrainContext
 from smarl.buffer import Batch
 from smarl.config import AlgoConfig, ConfigError
-from smarl.exploration import GaussianActionNoise
+from smarl.exploration import AdaptiveParameterNoise, Exploration, GaussianActionNoise
 from smarl.hierarchy import Hierarchy
 from smarl.nets import Actor, CriticEnsemble, polyak_update_
+from smarl.normalization import ObservationNormalizer
 from smarl.registry import ALGOS
 
 
@@ -83,6 +84,12 @@ class MADDPG(Algorithm):
         self.actor_opt = make_adam(self.actors.parameters(), cfg.actor_lr)
         self.critic_opt = make_adam(self.critic.parameters(), cfg.critic_lr)
         self.exploration = self.make_exploration()
+        # Running observation statistics (SPEC 6); None = the networks see raw observations.
+        self.obs_normalizer = (
+            ObservationNormalizer(spec.obs_dims, cfg.obs_norm_clip, self.device)
+            if cfg.obs_norm
+            else None
+        )
         self.updates = 0
 
     # ------------------------------------------------------------------ construction hooks
@@ -90,30 +97,57 @@ class MADDPG(Algorithm):
         """MADDPG ignores the env's levels: all agents act simultaneously (SPEC 2)."""
         return Hierarchy.flat(self.spec.n_roles)
 
-    def make_exploration(self) -> GaussianActionNoise:
-        if self.cfg.exploration != "gaussian":
-            raise ConfigError(
-                f"algo.exploration={self.cfg.exploration!r} is not supported; valid: gaussian"
-            )
+    def make_exploration(self) -> Exploration:
+        """``algo.exploration``: ``gaussian`` action noise or adaptive ``param_noise``."""
         generator = torch.Generator(device=self.device)
         generator.manual_seed(self.ctx.seed + 7919)
-        return GaussianActionNoise(
-            self.cfg.noise_std,
-            self.cfg.noise_std_final,
-            int(self.cfg.noise_anneal * self.ctx.total_steps),
-            generator,
+        cfg = self.cfg
+        if cfg.exploration == "gaussian":
+            return GaussianActionNoise(
+                cfg.noise_std,
+                cfg.noise_std_final,
+                int(cfg.noise_anneal * self.ctx.total_steps),
+                generator,
+            )
+        if cfg.exploration == "param_noise":
+            try:
+                return AdaptiveParameterNoise(
+                    self.actors,
+                    cfg.param_noise_std,
+                    cfg.param_noise_target,
+                    cfg.param_noise_adapt,
+                    cfg.param_noise_interval or self.spec.episode_length,
+                    generator,
+                )
+            except ValueError as err:
+                raise ConfigError(f"algo.param_noise_*: {err}") from None
+        raise ConfigError(
+            f"algo.exploration={cfg.exploration!r} is not supported; valid: gaussian, param_noise"
         )
 
     # ------------------------------------------------------------------ acting
     @torch.no_grad()
     def act(self, obs: list[Tensor], explore: bool) -> list[Tensor]:
-        """Level by level, each level's executed (noisy) actions fed to the levels below (3.1)."""
+        """Level by level, each level's executed (noisy) actions fed to the levels below (3.1).
 
-        def policy(i: int, x: Tensor) -> Tensor:
-            action = self.actors[i](x)
-            return self.exploration(action) if explore else action
+        Observations are normalised with the statistics as they are (acting never updates
+        them: only :meth:`observe` does, so evaluation sees frozen statistics)."""
+        obs = self.normalise_obs(obs)
+        if not explore:
+            return self.hierarchy.cascade(lambda i, x: self.actors[i](x), obs)
+        self.exploration.begin_step()
+        return self.hierarchy.cascade(
+            lambda i, x: self.exploration.action(i, self.actors[i], x), obs
+        )
 
-        return self.hierarchy.cascade(policy, obs)
+    def observe(self, obs: list[Tensor]) -> None:
+        """The runner's training observations update the running statistics (SPEC 6)."""
+        if self.obs_normalizer is not None:
+            self.obs_normalizer.update(obs)
+
+    def normalise_obs(self, obs: Sequence[Tensor]) -> list[Tensor]:
+        """What the networks see of ``obs``: normalised and clipped if ``algo.obs_norm``."""
+        return list(obs) if self.obs_normalizer is None else self.obs_normalizer(obs)
 
     def set_progress(self, env_steps: int) -> None:
         super().set_progress(env_steps)
@@ -143,12 +177,28 @@ class MADDPG(Algorithm):
 
     # ------------------------------------------------------------------ update
     def update(self, batch: Batch) -> dict[str, Tensor]:
+        # The buffer holds raw observations; the current statistics apply to o_t here and to
+        # o_t+1 in critic_target, after it is put into the role order of t+1 (whose role
+        # statistics then apply).
+        batch = replace(batch, obs=self.normalise_obs(batch.obs))
         metrics = self.critic_update(batch)
         metrics.update(self.actor_update(batch))
+        metrics.update(self.exploration.diagnostics())
         polyak_update_(self.target_actors, self.actors, self.cfg.tau)
         polyak_update_(self.target_critic, self.critic, self.cfg.tau)
         self.updates += 1
         return metrics
+
+    def adversarial_joint(
+        self, critic: CriticEnsemble, obs: Sequence[Tensor], joint: Tensor
+    ) -> Tensor:
+        """The critic's action input after any adversarial change of the *other* agents'
+        actions; the hook M3DDPG overrides (SPEC 4). MADDPG keeps the actions as they are.
+
+        ``joint[i]`` is member ``i``'s joint action ``[B, sum(act_dims)]``, evaluated by
+        ``critic`` at the observations ``obs``; the result must keep member ``i``'s own action.
+        """
+        return joint
 
     @torch.no_grad()
     def critic_target(self, batch: Batch) -> Tensor:
@@ -157,9 +207,10 @@ class MADDPG(Algorithm):
         ``x'`` and ``a'`` are in the role order of ``t+1``; ``j`` is the role that role ``i``'s
         agent holds at ``t+1`` (``j = i`` unless the hierarchy is position-based).
         """
-        next_obs = reorder_to_next_roles(batch.next_obs, batch.next_role)
+        next_obs = self.normalise_obs(reorder_to_next_roles(batch.next_obs, batch.next_role))
         next_actions = self.target_actions(next_obs)
         joint = self.joint_actions([next_actions] * self.n)
+        joint = self.adversarial_joint(self.target_critic, next_obs, joint)  # M3DDPG eq. 2.10
         q_next = self.critic_values(self.target_critic, next_obs, joint).T  # [B, N]
         if batch.next_role is not None:
             q_next = q_next.gather(1, batch.next_role)
@@ -187,7 +238,8 @@ class MADDPG(Algorithm):
         (thesis Alg. 1), before clipping; and the losses."""
         live = self.policy_actions(self.actors, batch.obs, batch.act)
         per_member = [self.with_action(batch.act, {i: live[i]}) for i in range(self.n)]
-        q = self.critic_values(self.critic, batch.obs, self.joint_actions(per_member))
+        joint = self.adversarial_joint(self.critic, batch.obs, self.joint_actions(per_member))
+        q = self.critic_values(self.critic, batch.obs, joint)  # M3DDPG eq. 2.9 if perturbed
         loss = -q.mean(dim=1)  # [N]; loss[i] depends on actor i only
         return self.actor_grads(loss), {"actor_loss": loss.detach()}
 
@@ -236,6 +288,7 @@ class MADDPG(Algorithm):
             "actor_opt": self.actor_opt.state_dict(),
             "critic_opt": self.critic_opt.state_dict(),
             "exploration": self.exploration.state_dict(),
+            "obs_norm": None if self.obs_normalizer is None else self.obs_normalizer.state_dict(),
             "updates": self.updates,
             "env_steps": self.env_steps,
         }
@@ -248,5 +301,9 @@ class MADDPG(Algorithm):
         self.actor_opt.load_state_dict(state["actor_opt"])
         self.critic_opt.load_state_dict(state["critic_opt"])
         self.exploration.load_state_dict(state["exploration"])
+        if self.obs_normalizer is not None:
+            if state.get("obs_norm") is None:
+                raise ValueError("checkpoint has no observation statistics but algo.obs_norm=true")
+            self.obs_normalizer.load_state_dict(state["obs_norm"])
         self.updates = int(state["updates"])
         self.set_progress(int(state["env_steps"]))
