@@ -22,6 +22,7 @@ checkpoint_interval: 0    # 0 = only at the end
 keep_checkpoints: 3
 progress: null            # null = progress bar only on a terminal
 torch_threads: 1         # small nets and batched envs are fastest on one thread here; 0 = torch default
+resume: null              # smarl-run resume=<run folder>: continue that run in place (README "Resume")
 
 hydra:
   run:

@@ -2,6 +2,7 @@
 
     smarl-run algo=smarl env=market schedule=linear
     smarl-run -m seed=0,1,2 schedule.alpha=0,0.5,1      # a multirun sweep, one folder per job
+    smarl-run resume=outputs/runs/<run>                  # continue a killed run in its folder
 
 Configuration lives in ``conf/`` (groups ``algo``, ``env``, ``schedule``); the root schema is
 :class:`smarl.config.Config`. Errors in the configuration are reported in one line.
@@ -33,13 +34,15 @@ def compose(overrides: list[str] | None = None) -> DictConfig:
         return hydra_compose(config_name="config", overrides=list(overrides or []))
 
 
-def run(cfg: DictConfig, run_dir: str | Path) -> dict:
-    """Train and print the headline result; bad settings exit with one line on stderr."""
+def run(cfg: DictConfig, run_dir: str | Path, resume: bool = False) -> dict:
+    """Train (or continue, ``resume``) and print the headline result; bad settings or an
+    unusable checkpoint exit with one line on stderr."""
+    from smarl.checkpoint import CheckpointError
     from smarl.runner import train
 
     try:
-        summary = train(cfg, run_dir)
-    except (ConfigError, UnknownNameError) as err:
+        summary = train(cfg, run_dir, resume=resume)
+    except (ConfigError, UnknownNameError, CheckpointError) as err:
         print(f"smarl-run: error: {err}", file=sys.stderr)
         sys.exit(2)
     returns = ", ".join(
@@ -55,13 +58,60 @@ def run(cfg: DictConfig, run_dir: str | Path) -> dict:
 
 @hydra.main(version_base="1.3", config_path=str(CONF_DIR), config_name="config")
 def _app(cfg: DictConfig) -> float:
-    summary = run(cfg, HydraConfig.get().runtime.output_dir)
+    if cfg.resume is not None:  # main() pointed Hydra at the run folder and left .hydra/ alone
+        summary = resume_run(Path(cfg.resume), progress=cfg.progress)
+    else:
+        summary = run(cfg, HydraConfig.get().runtime.output_dir)
     # The return value is what sweepers (e.g. Optuna) optimise: the mean final eval return.
     returns = summary["eval"]["return_mean"]
     return float(sum(returns) / len(returns))
 
 
+def resume_run(run_dir: Path, progress: bool | None = None) -> dict:
+    """Continue the run in ``run_dir`` with the config saved there (``.hydra/config.yaml``)."""
+    from smarl.checkpoint import load_run_config
+
+    try:
+        cfg = load_run_config(run_dir)
+    except ConfigError as err:
+        print(f"smarl-run: error: {err}", file=sys.stderr)
+        sys.exit(2)
+    cfg.progress = progress
+    return run(cfg, run_dir, resume=True)
+
+
+# Overrides that may accompany resume=: they change nothing the run computes.
+RESUME_ALLOWED_PREFIXES = ("resume=", "progress=", "hydra.", "hydra/")
+
+
+def resume_argv(args: list[str]) -> list[str]:
+    """Command-line arguments for ``resume=<run folder>``: the run continues in that folder.
+
+    Hydra would otherwise open a new run folder and write the resuming command's config into
+    it; pointing ``hydra.run.dir`` at the run folder and switching ``hydra.output_subdir`` off
+    keeps the run's own folder and its saved ``.hydra/`` config (the one the run continues with).
+    """
+    folders = [arg.split("=", 1)[1] for arg in args if arg.startswith("resume=")]
+    if not folders:
+        return args
+    if any(arg in ("-m", "--multirun") for arg in args):
+        sys.exit("smarl-run: error: resume= continues one run; it cannot be used with -m")
+    folder = Path(folders[-1])
+    if not (folder / ".hydra" / "config.yaml").is_file():
+        sys.exit(f"smarl-run: error: resume={folder}: not a run folder (no .hydra/config.yaml)")
+    others = [arg for arg in args if not arg.startswith(RESUME_ALLOWED_PREFIXES)]
+    if others:
+        sys.exit(
+            "smarl-run: error: resume= continues a run with its saved config; "
+            f"drop: {' '.join(others)}"
+        )
+    quoted = "'" + str(folder.resolve()).replace("\\", "\\\\").replace("'", "\\'") + "'"
+    kept = [arg for arg in args if not arg.startswith("resume=")]
+    return [*kept, f"resume={quoted}", f"hydra.run.dir={quoted}", "hydra.output_subdir=null"]
+
+
 def main() -> None:
+    sys.argv[1:] = resume_argv(sys.argv[1:])
     _app()
 
 

@@ -1,0 +1,162 @@
+"""``smarl-eval``: evaluate saved policies, optionally as an animated GIF.
+
+    smarl-eval outputs/runs/<run>                         # newest valid checkpoint of a run
+    smarl-eval outputs/runs/<run>/checkpoints/step_000000020000.pt episodes=64
+    smarl-eval outputs/runs/<run> gif=episode.gif fps=10   # particle envs and highway render
+
+It rebuilds the env and the algorithm from the config saved inside the checkpoint, loads the
+policies (and whatever else the algorithm's state holds, e.g. observation statistics), and runs
+``episodes`` deterministic (greedy, noise-free) episodes, one per env copy, with the same code
+as the runner's evaluation (:func:`smarl.runner.evaluate`). The default seed is the run's own
+evaluation seed, so ``episodes=<eval_episodes>`` on a finished run reproduces its
+``summary.json`` evaluation exactly. It prints the return per agent (mean ± std over episodes)
+and the env's evaluation info. ``gif=`` writes episode 0 (copy 0) with Pillow.
+"""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from smarl.checkpoint import (
+    CHECKPOINT_DIR,
+    CheckpointError,
+    load_checkpoint,
+    load_latest,
+    typed_config,
+)
+from smarl.config import ConfigError
+from smarl.registry import UnknownNameError, load_plugins
+
+USAGE = "usage: smarl-eval <run folder or checkpoint> [episodes=N] [gif=PATH] [fps=F] [seed=S]"
+OPTIONS = {"episodes": int, "gif": str, "fps": float, "seed": int, "device": str}
+
+
+def find_checkpoint(path: str | Path) -> tuple[Path, dict[str, Any]]:
+    """A run folder's newest valid checkpoint, or the checkpoint file ``path`` itself."""
+    path = Path(path)
+    if path.is_dir():
+        folder = path / CHECKPOINT_DIR if (path / CHECKPOINT_DIR).is_dir() else path
+        found = load_latest(folder)
+        if found is None:
+            raise CheckpointError(f"no checkpoint in {folder}")
+        return found
+    return path, load_checkpoint(path)
+
+
+def write_gif(frames: Sequence[np.ndarray], path: str | Path, fps: float) -> None:
+    """An animated GIF (looping) of RGB ``[H, W, 3]`` uint8 frames."""
+    from PIL import Image
+
+    images = [Image.fromarray(np.asarray(frame, dtype=np.uint8)) for frame in frames]
+    images[0].save(
+        path,
+        save_all=True,
+        append_images=images[1:],
+        duration=max(int(round(1000.0 / fps)), 20),
+        loop=0,
+    )
+
+
+def evaluate_checkpoint(
+    path: str | Path,
+    episodes: int | None = None,
+    gif: str | Path | None = None,
+    fps: float = 10.0,
+    seed: int | None = None,
+    device: str | None = None,
+) -> dict[str, Any]:
+    """Evaluate the policies in ``path`` (a run folder or a checkpoint); see the module doc.
+
+    Returns the runner's evaluation result plus ``checkpoint``, ``env_steps``, ``episodes``,
+    ``seed``, ``roles`` and, with ``gif``, ``gif_frames``.
+    """
+    from smarl.runner import EVAL_SEED_OFFSET, evaluate, make_algo, make_env
+
+    load_plugins()
+    checkpoint, state = find_checkpoint(path)
+    cfg = typed_config(state["config"])
+    if device is not None:
+        cfg.device = device
+    episodes = int(cfg.eval_episodes) if episodes is None else int(episodes)
+    if episodes < 1:
+        raise ConfigError(f"episodes must be >= 1, got {episodes}")
+    if fps <= 0:
+        raise ConfigError(f"fps must be > 0, got {fps}")
+    if cfg.torch_threads > 0:
+        torch.set_num_threads(int(cfg.torch_threads))
+    env = make_env(cfg, episodes)
+    frames: list[np.ndarray] | None = None
+    if gif is not None:
+        try:
+            env.render(0)
+        except NotImplementedError:
+            raise ConfigError(
+                f"env {cfg.env.name!r} does not render, so gif= is not available for it"
+            ) from None
+        frames = []
+    algo = make_algo(cfg, env)
+    algo.load_state_dict(state["algo"])
+    seed = int(cfg.seed) + EVAL_SEED_OFFSET if seed is None else int(seed)
+    result = evaluate(algo, env, seed, frames=frames)
+    if gif is not None and frames:
+        write_gif(frames, gif, fps)
+    result.update(
+        checkpoint=str(checkpoint),
+        env_steps=int(state["loop"]["env_steps"]),
+        episodes=episodes,
+        seed=seed,
+        roles=list(env.spec.names),
+        algo=str(cfg.algo.name),
+        env=str(cfg.env.name),
+    )
+    if frames is not None:
+        result["gif_frames"] = len(frames)
+    return result
+
+
+def parse_args(argv: Sequence[str]) -> tuple[str, dict[str, Any]]:
+    """``<path> key=value ...`` -> the path and the typed options; bad input exits in one line."""
+    if not argv or argv[0] in ("-h", "--help"):
+        print(USAGE)
+        sys.exit(0 if argv else 2)
+    path, options = argv[0], {}
+    for arg in argv[1:]:
+        key, sep, value = arg.partition("=")
+        if not sep or key not in OPTIONS:
+            sys.exit(f"smarl-eval: error: unknown argument {arg!r}; {USAGE}")
+        try:
+            options[key] = OPTIONS[key](value)
+        except ValueError:
+            sys.exit(f"smarl-eval: error: {key}={value!r} is not a valid {OPTIONS[key].__name__}")
+    return path, options
+
+
+def main(argv: Sequence[str] | None = None) -> None:
+    path, options = parse_args(list(sys.argv[1:] if argv is None else argv))
+    try:
+        result = evaluate_checkpoint(path, **options)
+    except (CheckpointError, ConfigError, UnknownNameError) as err:
+        print(f"smarl-eval: error: {err}", file=sys.stderr)
+        sys.exit(2)
+    print(
+        f"[{result['algo']} on {result['env']}] {result['checkpoint']} "
+        f"(env step {result['env_steps']}): {result['episodes']} deterministic episodes, "
+        f"seed {result['seed']}"
+    )
+    pairs = zip(result["return_mean"], result["return_std"], strict=True)
+    for name, (mean, std) in zip(result["roles"], pairs, strict=True):
+        print(f"  return {name}: {mean:.6g} ± {std:.3g}")
+    for key, value in result["info"].items():
+        print(f"  {key}: {value}")
+    if "gif_frames" in result:
+        print(f"  gif: {options['gif']} ({result['gif_frames']} frames)")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,329 @@
+"""``smarl-plot``: thesis-style return curves and a table of final returns for a set of runs.
+
+    smarl-plot outputs/multirun/2025-01-01_12-00-00            # a sweep (-m) folder
+    smarl-plot outputs/runs --tag train/return --out figures   # any folder holding run folders
+
+Every run folder below the given folder (one with ``.hydra/config.yaml`` and ``tb/``) is read:
+its TensorBoard scalars through TensorBoard's own ``EventAccumulator`` (which also drops the
+events a killed run wrote after the checkpoint it was resumed from: ``purge_step``), its
+config from ``.hydra/config.yaml``. Runs are grouped by the config values that differ between
+them (``algo``, ``schedule``, ``alpha``, ...), seeds excepted, as in the thesis's Figures
+5.4-5.14: mean +- std over the seeds of a group of the episode return against environment
+steps, one panel for the leaders (level-0 roles) and one for the followers (all lower levels;
+a panel shows the mean over its roles). The final returns (the last point of each curve: the
+final evaluation) go to a CSV and a markdown table, per group and role.
+
+Std is the sample standard deviation over the runs of a group (``ddof=1``; 0 for one run).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+import sys
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from omegaconf import OmegaConf
+
+# Config keys that never define a group: seeds are what a group averages over; the rest do not
+# change what a run computes (or are where it ran).
+NON_GROUP_KEYS = ("seed", "resume", "progress", "device", "torch_threads")
+
+
+@dataclass
+class Curve:
+    steps: np.ndarray  # int64 [T]
+    values: np.ndarray  # float64 [T]
+
+
+@dataclass
+class RunData:
+    """One run folder: its flattened config, roles, levels and scalar curves."""
+
+    folder: Path
+    config: dict[str, Any]
+    roles: list[str]
+    levels: list[int]
+    scalars: dict[str, Curve] = field(default_factory=dict)
+
+    def role_curve(self, tag: str, role: str) -> Curve | None:
+        """The curve of ``tag`` for ``role`` (single-role runs log the tag without a suffix)."""
+        return self.scalars.get(f"{tag}/{role}") or (
+            self.scalars.get(tag) if len(self.roles) == 1 else None
+        )
+
+
+def read_scalars(tb_dir: str | Path) -> dict[str, Curve]:
+    """Every scalar tag in the event files directly in ``tb_dir``, by tag.
+
+    TensorBoard's reader applies ``purge_step`` restarts (a resumed run's events replace the
+    killed process's later ones); where a step still repeats, the last value written wins.
+    """
+    from tensorboard.backend.event_processing import event_accumulator
+
+    accumulator = event_accumulator.EventAccumulator(
+        str(tb_dir), size_guidance={event_accumulator.SCALARS: 0}, purge_orphaned_data=True
+    )
+    accumulator.Reload()
+    curves = {}
+    for tag in accumulator.Tags()["scalars"]:
+        by_step = {event.step: event.value for event in accumulator.Scalars(tag)}
+        steps = np.array(sorted(by_step), dtype=np.int64)
+        curves[tag] = Curve(steps, np.array([by_step[s] for s in steps], dtype=np.float64))
+    return curves
+
+
+def flatten(node: Any, prefix: str = "") -> dict[str, Any]:
+    """``{"algo": {"name": "smarl"}}`` -> ``{"algo.name": "smarl"}``; lists become strings."""
+    if isinstance(node, dict):
+        flat: dict[str, Any] = {}
+        for key, value in node.items():
+            flat.update(flatten(value, f"{prefix}{key}."))
+        return flat
+    return {prefix[:-1]: str(node) if isinstance(node, list) else node}
+
+
+def find_runs(folder: str | Path) -> list[Path]:
+    """Run folders (``.hydra/config.yaml`` and ``tb/``) at or below ``folder``, sorted."""
+    folder = Path(folder)
+    candidates = [folder, *(p.parent.parent for p in folder.rglob(".hydra/config.yaml"))]
+    runs = {
+        p.resolve()
+        for p in candidates
+        if (p / ".hydra" / "config.yaml").is_file() and (p / "tb").is_dir()
+    }
+    return sorted(runs)
+
+
+def roles_and_levels(folder: Path, config: Any) -> tuple[list[str], list[int]]:
+    """From ``summary.json``; for a run that has none yet, from the env its config builds."""
+    summary_path = folder / "summary.json"
+    if summary_path.is_file():
+        summary = json.loads(summary_path.read_text())
+        if "levels" in summary:
+            return list(summary["roles"]), [int(x) for x in summary["levels"]]
+    from smarl.checkpoint import typed_config
+    from smarl.runner import make_env
+
+    spec = make_env(typed_config(config), 1).spec
+    return list(spec.names), list(spec.levels)
+
+
+def load_run(folder: Path) -> RunData:
+    config = OmegaConf.to_container(OmegaConf.load(folder / ".hydra" / "config.yaml"))
+    roles, levels = roles_and_levels(folder, config)
+    return RunData(folder, flatten(config), roles, levels, read_scalars(folder / "tb"))
+
+
+def group_keys(runs: Sequence[RunData]) -> list[str]:
+    """The config keys whose values differ between the ``runs`` that have them (seeds and the
+    like excepted). A key only some runs have (``algo.follower_norm`` with ``algo=maddpg,smarl``)
+    follows from another choice and defines no group unless it varies itself."""
+    keys = sorted({key for run in runs for key in run.config})
+    return [
+        key
+        for key in keys
+        if key not in NON_GROUP_KEYS
+        and len({json.dumps(run.config[key], default=str) for run in runs if key in run.config}) > 1
+    ]
+
+
+def group_label(run: RunData, keys: Sequence[str]) -> str:
+    """``algo=smarl, schedule.alpha=0.5``: ``group.name`` keys are shown as the group choice."""
+    if not keys:
+        return "all runs"
+    parts = []
+    for key in (k for k in keys if k in run.config):
+        shown = key[: -len(".name")] if key.endswith(".name") else key
+        parts.append(f"{shown}={run.config.get(key)}")
+    return ", ".join(parts)
+
+
+def mean_std(rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Mean and sample std (ddof=1, 0 for a single row) over axis 0."""
+    mean = rows.mean(axis=0)
+    std = rows.std(axis=0, ddof=1) if rows.shape[0] > 1 else np.zeros_like(mean)
+    return mean, std
+
+
+def align(curves: Sequence[Curve]) -> tuple[np.ndarray, np.ndarray]:
+    """The steps every curve has, and the curves' values there: ``[len(curves), T]``."""
+    steps = curves[0].steps
+    for curve in curves[1:]:
+        steps = np.intersect1d(steps, curve.steps)
+    return steps, np.stack([c.values[np.searchsorted(c.steps, steps)] for c in curves])
+
+
+def panel_curve(run: RunData, tag: str, roles: Sequence[str]) -> Curve | None:
+    """The mean over ``roles`` of their curves, on the steps they all have."""
+    curves = [run.role_curve(tag, role) for role in roles]
+    if not curves or any(c is None for c in curves):
+        return None
+    steps, values = align(curves)
+    return Curve(steps, values.mean(axis=0))
+
+
+@dataclass
+class Group:
+    label: str
+    values: dict[str, Any]  # the grouping keys' values
+    runs: list[RunData]
+
+
+def make_groups(runs: Sequence[RunData]) -> tuple[list[str], list[Group]]:
+    keys = group_keys(runs)
+    groups: dict[str, Group] = {}
+    for run in runs:
+        label = group_label(run, keys)
+        groups.setdefault(label, Group(label, {k: run.config.get(k) for k in keys}, []))
+        groups[label].runs.append(run)
+    return keys, list(groups.values())
+
+
+def panels_of(run: RunData) -> list[tuple[str, list[str]]]:
+    """(title, roles) per panel: leaders (level 0), then followers (levels >= 1) if any."""
+    leaders = [r for r, lv in zip(run.roles, run.levels, strict=True) if lv == 0]
+    followers = [r for r, lv in zip(run.roles, run.levels, strict=True) if lv > 0]
+    panels = [("leaders (level 0)" if followers else "all agents (level 0)", leaders)]
+    if followers:
+        panels.append(("followers (levels >= 1)", followers))
+    return panels
+
+
+def plot_groups(groups: Sequence[Group], tag: str, path: Path) -> None:
+    """Mean +- std over each group's runs of ``tag``, a panel per hierarchy part."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    panels = panels_of(groups[0].runs[0])
+    fig, axes = plt.subplots(1, len(panels), figsize=(6.4 * len(panels), 4.4), squeeze=False)
+    for ax, (title, roles) in zip(axes[0], panels, strict=True):
+        for index, group in enumerate(groups):
+            curves = [c for c in (panel_curve(run, tag, roles) for run in group.runs) if c]
+            if not curves:
+                continue
+            steps, rows = align(curves)
+            mean, std = mean_std(rows)
+            color = f"C{index % 10}"
+            ax.plot(steps, mean, color=color, label=f"{group.label} (n={len(curves)})")
+            ax.fill_between(steps, mean - std, mean + std, color=color, alpha=0.2, linewidth=0)
+        ax.set_title(f"{title}: {', '.join(roles)}", fontsize=10)
+        ax.set_xlabel("environment steps")
+        ax.set_ylabel(f"episode return ({tag})")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.suptitle(f"{tag}: mean ± std over seeds", fontsize=11)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def final_rows(groups: Sequence[Group], keys: Sequence[str], tag: str) -> list[dict[str, Any]]:
+    """Per group and role: the final value of ``tag`` (mean, std over the group's runs)."""
+    rows = []
+    for group in groups:
+        first = group.runs[0]
+        for role, level in zip(first.roles, first.levels, strict=True):
+            finals = [c.values[-1] for run in group.runs if (c := run.role_curve(tag, role))]
+            seeds = [run.config.get("seed") for run in group.runs]
+            mean, std = mean_std(np.array(finals)[:, None]) if finals else ([math.nan], [math.nan])
+            rows.append(
+                {
+                    "group": group.label,
+                    **{key: group.values[key] for key in keys},
+                    "role": role,
+                    "level": level,
+                    "runs": len(finals),
+                    "seeds": " ".join(str(s) for s in seeds),
+                    "final_mean": float(mean[0]),
+                    "final_std": float(std[0]),
+                }
+            )
+    return rows
+
+
+def write_tables(rows: Sequence[dict[str, Any]], csv_path: Path, md_path: Path, tag: str) -> None:
+    with open(csv_path, "w", newline="") as handle:
+        writer = csv.DictWriter(handle, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+    lines = [
+        f"Final {tag} (mean ± sample std over seeds)",
+        "",
+        "| group | role | level | runs | final return |",
+        "|---|---|---|---|---|",
+    ]
+    lines += [
+        f"| {r['group']} | {r['role']} | {r['level']} | {r['runs']} | "
+        f"{r['final_mean']:.4g} ± {r['final_std']:.2g} |"
+        for r in rows
+    ]
+    md_path.write_text("\n".join(lines) + "\n")
+
+
+def plot_folder(
+    folder: str | Path, out: str | Path | None = None, tag: str = "eval/return"
+) -> dict[str, Any]:
+    """Figures and tables for the runs below ``folder``; returns the paths written."""
+    run_folders = find_runs(folder)
+    if not run_folders:
+        raise FileNotFoundError(f"no run folders (with .hydra/config.yaml and tb/) in {folder}")
+    runs = [load_run(path) for path in run_folders]
+    structures = {(tuple(r.roles), tuple(r.levels)) for r in runs}
+    if len(structures) > 1:
+        raise ValueError(
+            f"runs in {folder} have different roles/levels ({len(structures)} kinds); "
+            "plot one env at a time"
+        )
+    if not any(run.role_curve(tag, run.roles[0]) for run in runs):
+        raise ValueError(f"no run in {folder} has the scalar {tag!r}")
+    keys, groups = make_groups(runs)
+    out = Path(out) if out is not None else Path(folder) / "plots"
+    out.mkdir(parents=True, exist_ok=True)
+    stem = tag.replace("/", "_")
+    figure = out / f"{stem}.png"
+    csv_path, md_path = out / f"final_{stem}.csv", out / f"final_{stem}.md"
+    plot_groups(groups, tag, figure)
+    rows = final_rows(groups, keys, tag)
+    write_tables(rows, csv_path, md_path, tag)
+    return {
+        "figure": figure,
+        "csv": csv_path,
+        "markdown": md_path,
+        "groups": len(groups),
+        "runs": len(runs),
+        "rows": rows,
+    }
+
+
+def main(argv: Sequence[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(
+        prog="smarl-plot", description="Return curves (mean ± std over seeds) and final returns."
+    )
+    parser.add_argument("folder", help="a multirun folder, or any folder holding run folders")
+    parser.add_argument("--out", default=None, help="output folder (default: <folder>/plots)")
+    parser.add_argument(
+        "--tag", default="eval/return", help="scalar to plot (default: %(default)s)"
+    )
+    args = parser.parse_args(argv)
+    try:
+        result = plot_folder(args.folder, args.out, args.tag)
+    except (FileNotFoundError, ValueError) as err:
+        print(f"smarl-plot: error: {err}", file=sys.stderr)
+        sys.exit(2)
+    print(f"{result['runs']} runs in {result['groups']} groups")
+    print(Path(result["markdown"]).read_text(), end="")
+    for key in ("figure", "csv", "markdown"):
+        print(f"  {key}: {result[key]}")
+
+
+if __name__ == "__main__":
+    main()
