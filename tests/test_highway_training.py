@@ -149,17 +149,26 @@ class RecordingActor(nn.Module):
         return self.actor(x)
 
 
-@pytest.mark.parametrize("n_agents", [2, 3])
-@pytest.mark.parametrize("algo_name", ["maddpg", "smarl"])
-def test_critic_target_uses_the_roles_at_t_plus_1(algo_name: str, n_agents: int) -> None:
+@pytest.mark.parametrize(
+    ("algo_name", "n_agents", "obs_norm"),
+    [("maddpg", 2, False), ("smarl", 2, False), ("maddpg", 3, False), ("smarl", 3, True)],
+)
+def test_critic_target_uses_the_roles_at_t_plus_1(
+    algo_name: str, n_agents: int, obs_norm: bool
+) -> None:
     """``y[b, k] = r[b, k] + gamma Q'_j(x', a')`` with ``x'``, ``a'`` in role order at t+1, target
     actor j evaluated on the vehicle holding role j at t+1 (SMARL: after its leaders' target
-    actions), and j = the role that role k's vehicle holds at t+1; built by hand per sample."""
+    actions), and j = the role that role k's vehicle holds at t+1; built by hand per sample.
+    With ``obs_norm`` the statistics of role j apply to the observation of role j at t+1."""
     env = staged_env(n_agents)
     buffer = ReplayBuffer(env.spec, 16, generator=torch.Generator().manual_seed(0))
     collect(env, buffer)
     torch.manual_seed(0)  # the networks' initialisation
-    algo = make_algo(algo_name, env.spec, actor_hidden=[16], critic_hidden=[16], gamma=0.9)
+    algo = make_algo(
+        algo_name, env.spec, actor_hidden=[16], critic_hidden=[16], gamma=0.9, obs_norm=obs_norm
+    )
+    if obs_norm:  # role statistics that differ between the roles (leader vs follower views)
+        algo.observe(buffer.gather(torch.arange(len(buffer))).obs)
     batch = buffer.sample(32)
     swapped = (batch.next_role != torch.arange(n_agents)).any(dim=1)
     assert swapped.any() and not swapped.all()
@@ -172,6 +181,7 @@ def test_critic_target_uses_the_roles_at_t_plus_1(algo_name: str, n_agents: int)
     for b in range(batch.size):
         holder = {int(batch.next_role[b, k]): k for k in range(n)}  # role at t+1 -> role at t
         o_next = [batch.next_obs[holder[j]][b : b + 1] for j in range(n)]  # role order t+1
+        o_next = algo.normalise_obs(o_next)  # the identity unless obs_norm
         inputs, a_next = [], []
         for j in range(n):
             x = torch.cat([o_next[j], *a_next], dim=1) if sees_leader and j else o_next[j]

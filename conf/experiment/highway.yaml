@@ -28,3 +28,12 @@ algo:
   critic_lr: 1.0e-3
   gamma: 0.99
   tau: 0.01
+  # Exploration as measured for the README curve: Gaussian action noise 0.3 -> 0.05 over the
+  # first half, raw observations (they are already scaled to about [-1, 1] by the env). The
+  # thesis's adaptive parameter noise and observation normalisation are one override away:
+  # algo.exploration=param_noise algo.obs_norm=true (not measured on the highway here).
+  exploration: gaussian
+  noise_std: 0.3
+  noise_std_final: 0.05
+  noise_anneal: 0.5
+  obs_norm: false
