@@ -206,6 +206,15 @@ class MADDPG(Algorithm):
 
         ``x'`` and ``a'`` are in the role order of ``t+1``; ``j`` is the role that role ``i``'s
         agent holds at ``t+1`` (``j = i`` unless the hierarchy is position-based).
+
+        Position-based hierarchy (SPEC 1, thesis 3.2.3): a row's ``r_i`` and ``o'_i`` belong to
+        the physical agent that held role ``i`` at ``t``, and ``next_role[b, i]`` is the role it
+        holds at ``t+1``. So ``o'`` is put into the role order of ``t+1`` first (and normalised
+        with the statistics of those roles); target policy ``k`` then acts on the observation
+        of the agent holding role ``k`` at ``t+1``, after the target actions of its leaders at
+        ``t+1`` (SMARL, eq. 3.8); every target critic is evaluated on that ``(x', a')``; and
+        role ``i``'s bootstrap is ``Q'_j`` of its agent's new role ``j``, the value of where
+        that agent actually stands. Checked by hand in tests/test_highway_training.py.
         """
         next_obs = self.normalise_obs(reorder_to_next_roles(batch.next_obs, batch.next_role))
         next_actions = self.target_actions(next_obs)
