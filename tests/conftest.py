@@ -59,3 +59,14 @@ def compose():
     from smarl.cli import compose as _compose
 
     return _compose
+
+
+@pytest.fixture
+def one_thread():
+    """Run a test on one torch thread (restored after): for these tiny networks extra threads
+    only contend, up to 100x slower on a loaded 2-core machine. Use it with
+    ``pytestmark = pytest.mark.usefixtures("one_thread")``."""
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(before)

@@ -11,6 +11,8 @@ from smarl.envs.base import EnvSpec
 from smarl.registry import ENVS
 from smarl.runner import train
 
+pytestmark = pytest.mark.usefixtures("one_thread")
+
 
 def three_roles() -> EnvSpec:
     """Roles 0 and 1 are teammates, role 2 their opponent; unequal action sizes."""

@@ -105,10 +105,12 @@ class ObservationNormalizer:
         if self.stats.count == 0:
             return list(obs)
         x = torch.cat(list(obs), dim=1)
-        mean = self.stats.mean.to(x.dtype)
-        std = self.stats.std.to(x.dtype)
-        normalised = ((x - mean) / std).clamp(-self.clip, self.clip)
-        return list(normalised.split(self.obs_dims, dim=1))
+        # In float64, like the statistics: a float32 mean of a large feature (1e4) has a
+        # rounding error (1e-3) that a small std would blow up.
+        normalised = ((x.to(torch.float64) - self.stats.mean) / self.stats.std).clamp(
+            -self.clip, self.clip
+        )
+        return list(normalised.to(x.dtype).split(self.obs_dims, dim=1))
 
     def state_dict(self) -> dict[str, Any]:
         return {"stats": self.stats.state_dict(), "clip": self.clip}
