@@ -21,6 +21,7 @@ from __future__ import annotations
 import argparse
 import csv
 import json
+import logging
 import math
 import sys
 from collections.abc import Sequence
@@ -70,7 +71,13 @@ def read_scalars(tb_dir: str | Path) -> dict[str, Curve]:
     accumulator = event_accumulator.EventAccumulator(
         str(tb_dir), size_guidance={event_accumulator.SCALARS: 0}, purge_orphaned_data=True
     )
-    accumulator.Reload()
+    tb_logger = logging.getLogger("tensorboard")
+    level = tb_logger.level
+    tb_logger.setLevel(logging.ERROR)  # a purge is expected after a resume, not a warning
+    try:
+        accumulator.Reload()
+    finally:
+        tb_logger.setLevel(level)
     curves = {}
     for tag in accumulator.Tags()["scalars"]:
         by_step = {event.step: event.value for event in accumulator.Scalars(tag)}

@@ -1,0 +1,151 @@
+"""smarl-eval and smarl-plot end to end on a tiny multirun: 2 algorithms x 2 seeds."""
+
+from __future__ import annotations
+
+import csv
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from smarl.evaluate import evaluate_checkpoint
+from smarl.evaluate import main as smarl_eval
+from smarl.plot import main as smarl_plot
+from smarl.runner import train
+
+BIN = Path(sys.executable).parent  # the console scripts installed with the package
+TINY = [
+    "total_steps=1280",
+    "num_envs=64",
+    "warmup_steps=320",
+    "batch_size=64",
+    "updates_per_step=0.05",
+    "eval_interval=320",
+    "eval_episodes=4",
+    "log_interval=320",
+    "progress=false",
+]
+
+
+@pytest.fixture(scope="module")
+def sweep(tmp_path_factory) -> Path:
+    folder = tmp_path_factory.mktemp("multirun")
+    done = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "smarl.cli",
+            "-m",
+            "algo=maddpg,smarl",
+            "seed=0,1",
+            *TINY,
+            f"hydra.sweep.dir={folder}",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert done.returncode == 0, done.stderr
+    return folder
+
+
+def summaries(sweep: Path) -> dict[tuple[str, int], dict]:
+    found = {}
+    for path in sweep.glob("*/summary.json"):
+        summary = json.loads(path.read_text())
+        found[(summary["algo"], summary["seed"])] = summary
+    return found
+
+
+def test_plot_figure_and_final_return_table(sweep):
+    done = subprocess.run([BIN / "smarl-plot", sweep], capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    assert "4 runs in 2 groups" in done.stdout
+    figure = sweep / "plots" / "eval_return.png"
+    with Image.open(figure) as image:
+        assert image.format == "PNG" and image.size[0] > 600 and image.size[1] > 300
+        image.verify()
+
+    rows = list(csv.DictReader(open(sweep / "plots" / "final_eval_return.csv")))
+    assert [(r["group"], r["role"], r["level"]) for r in rows] == [
+        ("algo=maddpg", "firm0_L0", "0"),
+        ("algo=maddpg", "firm1_L1", "1"),
+        ("algo=smarl", "firm0_L0", "0"),
+        ("algo=smarl", "firm1_L1", "1"),
+    ]
+    runs = summaries(sweep)
+    for row in rows:
+        assert row["runs"] == "2" and row["seeds"] == "0 1"
+        k = int(row["level"])  # the role index equals its level here
+        # TensorBoard keeps float32: the final points are the summaries' final evaluations.
+        finals = np.array(
+            [runs[(row["algo.name"], s)]["eval"]["return_mean"][k] for s in (0, 1)],
+            dtype=np.float32,
+        ).astype(np.float64)
+        assert float(row["final_mean"]) == pytest.approx(finals.mean(), rel=1e-12, abs=1e-15)
+        assert float(row["final_std"]) == pytest.approx(finals.std(ddof=1), rel=1e-9, abs=1e-15)
+
+    table = (sweep / "plots" / "final_eval_return.md").read_text().splitlines()
+    assert sum(line.startswith("| algo=") for line in table) == 4
+
+
+def test_eval_reproduces_the_runs_final_evaluation(sweep, capsys):
+    run_dir = next(p.parent for p in sweep.glob("*/summary.json") if "smarl" in p.parent.name)
+    summary = json.loads((run_dir / "summary.json").read_text())
+    result = evaluate_checkpoint(run_dir, episodes=4)
+    assert result["return_mean"] == summary["eval"]["return_mean"]
+    assert result["info"] == summary["eval"]["info"]
+    assert result["env_steps"] == 1280
+
+    done = subprocess.run(
+        [BIN / "smarl-eval", run_dir, "episodes=3"], capture_output=True, text=True
+    )
+    assert done.returncode == 0, done.stderr
+    assert "3 deterministic episodes" in done.stdout
+    assert "return firm0_L0:" in done.stdout and "± " in done.stdout
+    assert "stackelberg: [54.0, 27.0]" in done.stdout
+
+    with pytest.raises(SystemExit) as exited:
+        smarl_eval([str(run_dir), f"gif={sweep / 'x.gif'}"])
+    assert exited.value.code == 2 and not (sweep / "x.gif").exists()
+    assert "env 'market' does not render, so gif= is not available" in capsys.readouterr().err
+
+
+def test_eval_writes_a_gif_of_a_particle_episode(compose, tmp_path):
+    overrides = [
+        "env=predator_prey",
+        "total_steps=80",
+        "num_envs=4",
+        "warmup_steps=40",
+        "batch_size=16",
+        "eval_episodes=2",
+        "progress=false",
+    ]
+    train(compose(overrides), tmp_path / "run")
+    checkpoint = next((tmp_path / "run" / "checkpoints").glob("step_*.pt"))
+    result = evaluate_checkpoint(checkpoint, episodes=2, gif=tmp_path / "episode.gif", fps=20)
+    assert result["gif_frames"] == 75  # the start and every step but the last (75-step episode)
+    with Image.open(tmp_path / "episode.gif") as image:
+        assert image.format == "GIF" and image.size == (400, 400) and image.n_frames > 10
+        total_ms = 0
+        for frame in range(image.n_frames):  # Pillow merges repeated frames, adding durations
+            image.seek(frame)
+            total_ms += image.info["duration"]
+    assert total_ms == 75 * 50
+
+
+def test_bad_input_is_one_clear_line(tmp_path, capsys):
+    with pytest.raises(SystemExit) as exited:
+        smarl_plot([str(tmp_path)])
+    assert exited.value.code == 2 and "no run folders" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as exited:
+        smarl_eval([str(tmp_path / "none.pt")])
+    assert exited.value.code == 2 and "does not exist" in capsys.readouterr().err
+    with pytest.raises(SystemExit, match="unknown argument 'episode=3'"):
+        smarl_eval([str(tmp_path), "episode=3"])
+    with pytest.raises(SystemExit, match="episodes='x' is not a valid int"):
+        smarl_eval([str(tmp_path), "episodes=x"])
