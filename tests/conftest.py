@@ -50,7 +50,7 @@ def random_batch(spec: EnvSpec, size: int = 8, seed: int = 0, dtype=torch.float3
         act=[rand(size, d).clamp(-1, 1) for d in spec.act_dims],
         reward=rand(size, spec.n_roles),
         next_obs=[rand(size, d) for d in spec.obs_dims],
-        done=(torch.rand(size, generator=g) < 0.3).to(dtype),
+        done=(torch.rand(size, generator=g) < 0.3).to(dtype).unsqueeze(1).repeat(1, spec.n_roles),
     )
 
 

@@ -32,7 +32,7 @@ def test_rows_keep_their_fields_together_and_wrap():
     torch.testing.assert_close(batch.act[1][:, 1], -key)
     torch.testing.assert_close(batch.reward[:, 1], key * 10)
     torch.testing.assert_close(batch.next_obs[0][:, 1], key + 1)
-    torch.testing.assert_close(batch.done, (key % 2 == 0).float())
+    torch.testing.assert_close(batch.done, (key % 2 == 0).float().unsqueeze(1).expand(-1, 2))
     assert batch.next_role is None and batch.size == 64
 
 

@@ -203,7 +203,9 @@ def test_collision_ends_the_episode_with_the_penalty() -> None:
         steering=0.0,
     )
     step = env.step([torch.zeros(1, 2)] * 2)
-    assert step.terminated.item() and not step.truncated.item()
+    # only the vehicle that crashed stops bootstrapping; the copy ends for both
+    assert step.terminated.tolist() == [[True, False]] and not step.truncated.item()
+    assert step.done.item()
     leader_progress = step.next_obs[0][0, 2].item() * 20.0 * 60.0
     assert leader_progress > 4.0  # next_obs shows the crash scene, before the reset
     assert step.reward[0, 0].item() == -250.0  # role 0 = vehicle 0, the one that crashed
@@ -227,7 +229,7 @@ def test_side_swipe_between_learning_vehicles_punishes_both() -> None:
         step = env.step([torch.zeros(1, 2), steer_left])
         if step.done.item():
             break
-    assert step.terminated.item()
+    assert step.terminated.tolist() == [[True, True]]
     assert step.reward.tolist() == [[-250.0, -250.0]]
 
 

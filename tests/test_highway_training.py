@@ -193,7 +193,7 @@ def test_critic_target_uses_the_roles_at_t_plus_1(
         q_next = algo.target_critic(joint)[:, 0]  # [n]: every target critic at (x', a')
         for k in range(n):
             j = int(batch.next_role[b, k])
-            expected = batch.reward[b, k] + 0.9 * (1 - batch.done[b]) * q_next[j]
+            expected = batch.reward[b, k] + 0.9 * (1 - batch.done[b, k]) * q_next[j]
             torch.testing.assert_close(y[b, k], expected)
     # A target that ignored the swap (roles of t kept) differs exactly on the swapped samples.
     algo.target_actors = nn.ModuleList(actors)
@@ -235,7 +235,7 @@ def test_training_runs_end_to_end_on_highway_easy(compose, tmp_path, algo_name: 
     obs = buf.obs[: len(buf)].view(n_iter, copies, 2, -1)
     next_obs = buf.next_obs[: len(buf)].view(n_iter, copies, 2, -1)
     next_role = buf.next_role[: len(buf)].view(n_iter, copies, 2)
-    went_on = buf.done[: len(buf)].view(n_iter, copies)[:-1] == 0
+    went_on = buf.done[: len(buf)].amax(dim=1).view(n_iter, copies)[:-1] == 0
     index = next_role[:-1, :, :, None].expand_as(next_obs[:-1])
     assert torch.equal(obs[1:].gather(2, index)[went_on], next_obs[:-1][went_on])
     swaps = (next_role[:-1, :, 0] == 1)[went_on]

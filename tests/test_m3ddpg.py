@@ -206,7 +206,7 @@ def test_critic_target_uses_perturbed_target_actions():
     worst = torch.where(own, joint, worst)
     with torch.no_grad():
         q_next = algo.critic_values(algo.target_critic, batch.next_obs, worst).T
-    expected = batch.reward + 0.9 * (1 - batch.done).unsqueeze(1) * q_next
+    expected = batch.reward + 0.9 * (1 - batch.done) * q_next
     torch.testing.assert_close(y, expected)
 
 

@@ -29,7 +29,7 @@ def test_critic_target_by_hand():
     layer = algo.target_critic.net[0]
     for i in range(2):
         q_next = inp @ layer.weight[i] + layer.bias[i]
-        expected = batch.reward[:, i] + 0.9 * (1 - batch.done) * q_next.squeeze(1)
+        expected = batch.reward[:, i] + 0.9 * (1 - batch.done[:, i]) * q_next.squeeze(1)
         torch.testing.assert_close(y[:, i], expected)
 
 

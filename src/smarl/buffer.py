@@ -1,7 +1,7 @@
 """Replay buffer in role order, preallocated tensors, batched writes (no loop per transition).
 
 A row stores the transition of one physical agent per role at time ``t``:
-``(o_t, a_t, r_t, o_t+1, terminated, next_role)``; ``next_role[k]`` is the role that the agent
+``(o_t, a_t, r_t, o_t+1, terminated, next_role)`` (``terminated`` per role); ``next_role[k]`` is the role that the agent
 holding role ``k`` at ``t`` holds at ``t+1`` (position-based hierarchies only, SPEC 1).
 Observations and actions of all roles are stored side by side in one flat row, so a write or a
 sample is one indexing operation per field, whatever the number of agents.
@@ -26,7 +26,7 @@ class Batch:
     act: list[Tensor]
     reward: Tensor  # [b, n_roles]
     next_obs: list[Tensor]
-    done: Tensor  # [b]
+    done: Tensor  # [b, n_roles]: 1.0 where role k does not bootstrap
     next_role: Tensor | None = None  # [b, n_roles] long
 
     @property
@@ -58,7 +58,7 @@ class ReplayBuffer:
         self.act = torch.zeros(capacity, act_total, **kw)
         self.reward = torch.zeros(capacity, n, **kw)
         self.next_obs = torch.zeros(capacity, obs_total, **kw)
-        self.done = torch.zeros(capacity, **kw)
+        self.done = torch.zeros(capacity, n, **kw)
         self.next_role = (
             torch.zeros(capacity, n, dtype=torch.long, **kw) if spec.role_based else None
         )
@@ -77,7 +77,9 @@ class ReplayBuffer:
         terminated: Tensor,
         next_role: Tensor | None = None,
     ) -> None:
-        """Append ``B`` transitions (one per env copy), wrapping around when full."""
+        """Append ``B`` transitions (one per env copy), wrapping around when full.
+
+        ``terminated`` is ``[B]`` (all roles) or ``[B, n_roles]`` (per role)."""
         b = reward.shape[0]
         if b > self.capacity:
             raise ValueError(f"cannot add {b} transitions to a buffer of capacity {self.capacity}")
@@ -86,7 +88,9 @@ class ReplayBuffer:
         self.act[rows] = torch.cat(act, dim=1)
         self.reward[rows] = reward
         self.next_obs[rows] = torch.cat(next_obs, dim=1)
-        self.done[rows] = terminated.to(self.done.dtype)
+        if terminated.dim() == 1:
+            terminated = terminated.unsqueeze(1)
+        self.done[rows] = terminated.to(self.done.dtype).expand(b, self.spec.n_roles)
         if self.next_role is not None:
             if next_role is None:
                 raise ValueError("a role-based env must report next_role with every step")

@@ -223,7 +223,7 @@ class MADDPG(Algorithm):
         q_next = self.critic_values(self.target_critic, next_obs, joint).T  # [B, N]
         if batch.next_role is not None:
             q_next = q_next.gather(1, batch.next_role)
-        not_done = (1.0 - batch.done).unsqueeze(1)
+        not_done = 1.0 - batch.done  # [B, N]: per role, e.g. only the vehicle that crashed
         return batch.reward + self.cfg.gamma * not_done * q_next
 
     def critic_update(self, batch: Batch) -> dict[str, Tensor]:

@@ -20,8 +20,11 @@ The contract of :meth:`BatchedEnv.step`, for the transition ``(o_t, a_t, r_t, o_
 * ``obs[k]`` is what role ``k`` acts on next: equal to ``next_obs`` reordered by the roles at
   ``t+1``, except in copies that finished, which were reset automatically and show their first
   observation of the new episode.
-* ``terminated`` ends the copy without bootstrapping (crash, one-shot game); ``truncated``
-  ends it at the time limit, and the critic still bootstraps from ``next_obs``.
+* ``terminated`` means "no bootstrapping" (crash, one-shot game). It is either ``[B]`` (every
+  role of the copy) or ``[B, n_roles]`` (per role, in the role order of ``t``: e.g. the vehicle
+  that crashed, while the others' episode is merely cut short and still bootstraps).
+  ``truncated`` ``[B]`` ends the copy at the time limit; the critic still bootstraps from
+  ``next_obs``. A copy is reset when it is truncated or any of its roles terminated.
 
 Levels: ``spec.levels[k]`` is the hierarchy level of role ``k`` (0 = top). Because roles carry
 the levels, levels may change per step and per copy for the *agents* while the algorithms only
@@ -87,7 +90,8 @@ class Step:
     """What :meth:`BatchedEnv.step` returns; see the module docstring for the contract.
 
     Shapes: ``obs[k]``/``next_obs[k]``: ``[B, obs_dims[k]]``; ``reward``: ``[B, n_roles]``;
-    ``terminated``/``truncated``: ``[B]`` bool; ``next_role``: ``[B, n_roles]`` long or ``None``.
+    ``terminated``: ``[B]`` or ``[B, n_roles]`` bool; ``truncated``: ``[B]`` bool;
+    ``next_role``: ``[B, n_roles]`` long or ``None``.
     """
 
     obs: list[Tensor]
@@ -100,8 +104,15 @@ class Step:
 
     @property
     def done(self) -> Tensor:
-        """Copies whose episode ended at this step (and were reset)."""
-        return self.terminated | self.truncated
+        """``[B]``: copies whose episode ended at this step (and were reset)."""
+        terminated = self.terminated.any(dim=1) if self.terminated.dim() == 2 else self.terminated
+        return terminated | self.truncated
+
+    def terminated_per_role(self) -> Tensor:
+        """``[B, n_roles]``: which roles do not bootstrap from ``next_obs``."""
+        if self.terminated.dim() == 2:
+            return self.terminated
+        return self.terminated.unsqueeze(1).expand(-1, self.reward.shape[1])
 
 
 class BatchedEnv(ABC):

@@ -30,7 +30,8 @@ Collisions are checked every substep: oriented rectangles with the separating ax
 vectorised over ``[B, n_agents, n_vehicles]`` pairs (learning vehicle against learning vehicle and
 against obstacle; obstacles do not interact with each other: they may overlap, which changes
 nothing for the learners), and each learning vehicle against both road edges. A collision ends
-the copy's episode (``terminated``); at the time limit it is ``truncated``.
+the copy's episode: ``terminated`` per role marks the vehicles that crashed (no bootstrap), the
+others bootstrap from their last state; at the time limit the copy is ``truncated``.
 
 Reward per learning vehicle and step (thesis 5.1.2): ``clip(v cos(heading) / max_speed, 0, 1) - 1``
 in ``[-1, 0]`` (forward speed only, at the end of the step). A vehicle that crashed during the
@@ -482,8 +483,8 @@ class HighwayEnv(BatchedEnv):
         forward_speed = s.speed[:n_agents] * torch.cos(s.heading[:n_agents])
         speed_reward = (forward_speed / cfg.max_speed).clamp_(0.0, 1.0).sub_(1.0)
         reward_vehicle = speed_reward.masked_fill_(crashed, cfg.crash_penalty)
-        terminated = crashed.any(dim=0)
-        truncated = (s.t >= cfg.episode_length) & ~terminated
+        any_crash = crashed.any(dim=0)
+        truncated = (s.t >= cfg.episode_length) & ~any_crash
         self._respawn_left_behind()
 
         roles_at_t = self._vehicle_of_role
@@ -491,8 +492,8 @@ class HighwayEnv(BatchedEnv):
         obs_vehicle = self._observe_vehicles()  # o_t+1 of every vehicle, before any reset
         next_obs = self._in_role_order(obs_vehicle, roles_at_t)
         next_role = self._role_of_vehicle.gather(0, roles_at_t)
-        done = terminated | truncated
-        self._count(done, terminated, forward_speed)
+        done = any_crash | truncated
+        self._count(done, any_crash, forward_speed)
         if bool(done.any()):
             self._spawn(done)
             self._update_roles()
@@ -502,7 +503,9 @@ class HighwayEnv(BatchedEnv):
             obs=list(obs),
             next_obs=list(next_obs),
             reward=reward_vehicle.gather(0, roles_at_t).T.contiguous(),
-            terminated=terminated,
+            # Per role: only a vehicle that crashed stops bootstrapping. The others' episode is
+            # cut short by someone else's crash; their future is not zero, so they bootstrap.
+            terminated=crashed.gather(0, roles_at_t).T.contiguous(),
             truncated=truncated,
             next_role=next_role.T.contiguous(),
             info={"crashed": crashed.gather(0, roles_at_t).T.contiguous()},

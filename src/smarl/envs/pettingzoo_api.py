@@ -8,7 +8,8 @@
     )
 
 Observations are float32 boxes, actions boxes in ``[-1, 1]^d`` (the batched env's own spaces).
-When the episode ends every agent is terminated or truncated together and ``agents`` becomes
+When the copy's episode ends every agent leaves together: terminated if it terminated itself
+(e.g. the highway vehicle that crashed), truncated otherwise; ``agents`` becomes
 empty until the next :meth:`~BatchedEnvParallel.reset` (the batched env's own auto-reset is not
 exposed; ``reset`` starts a fresh episode).
 
@@ -105,18 +106,20 @@ class BatchedEnvParallel(ParallelEnv):
             action = np.asarray(actions[agent], dtype=np.float32).reshape(1, -1)
             role_actions[role] = torch.from_numpy(action).to(self.env.device)
         out = self.env.step(role_actions)
-        rewards, next_obs = {}, {}
+        rewards, next_obs, terminations = {}, {}, {}
+        terminated_by_role = out.terminated_per_role()[0]
         for agent, role in zip(self.possible_agents, self._role_of, strict=True):
             rewards[agent] = float(out.reward[0, role])
             next_obs[agent] = self._to_numpy(out.next_obs[role])
+            terminations[agent] = bool(terminated_by_role[role])
         if out.next_role is not None:
             self._role_of = out.next_role[0].cpu().numpy()[self._role_of]
         self._last_obs = [next_obs[a] for a in self.possible_agents]
-        terminated, truncated = bool(out.terminated[0]), bool(out.truncated[0])
-        terminations = dict.fromkeys(self.agents, terminated)
-        truncations = dict.fromkeys(self.agents, truncated and not terminated)
+        # The copy ends for everyone; an agent that did not terminate itself is truncated.
+        episode_over = bool(out.done[0])
+        truncations = {agent: episode_over and not terminations[agent] for agent in terminations}
         infos = self._infos()
-        if terminated or truncated:
+        if episode_over:
             self.agents = []
         return next_obs, rewards, terminations, truncations, infos
 
