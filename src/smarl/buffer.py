@@ -1,8 +1,9 @@
 """Replay buffer in role order, preallocated tensors, batched writes (no loop per transition).
 
 A row stores the transition of one physical agent per role at time ``t``:
-``(o_t, a_t, r_t, o_t+1, terminated, next_role)`` (``terminated`` per role); ``next_role[k]`` is the role that the agent
-holding role ``k`` at ``t`` holds at ``t+1`` (position-based hierarchies only, SPEC 1).
+``(o_t, a_t, r_t, o_t+1, terminated, next_role)``, ``terminated`` per role; ``next_role[k]`` is
+the role that the agent holding role ``k`` at ``t`` holds at ``t+1`` (position-based
+hierarchies only, SPEC 1).
 Observations and actions of all roles are stored side by side in one flat row, so a write or a
 sample is one indexing operation per field, whatever the number of agents.
 """
