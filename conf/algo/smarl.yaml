@@ -26,3 +26,4 @@ obs_norm: false           # running mean/std per role and feature, clipped (SPEC
 obs_norm_clip: 5.0
 follower_scale: alpha_over_m   # alpha_over_m (thesis eq. 4.2) | alpha
 follower_norm: unit            # unit (thesis eq. 4.3) | cap (author's code) | none
+leader_lr_ratio: 1.0           # actor lr of level h = actor_lr * ratio^(H-1-h); 1 = one timescale

@@ -81,7 +81,7 @@ class MADDPG(Algorithm):
         self.target_actors = copy.deepcopy(self.actors).requires_grad_(False)
         self.target_critic = copy.deepcopy(self.critic).requires_grad_(False)
         # Adam is elementwise: one optimiser over all actors equals one optimiser per actor.
-        self.actor_opt = make_adam(self.actors.parameters(), cfg.actor_lr)
+        self.actor_opt = make_adam(self.actor_param_groups(), cfg.actor_lr)
         self.critic_opt = make_adam(self.critic.parameters(), cfg.critic_lr)
         self.exploration = self.make_exploration()
         # Running observation statistics (SPEC 6); None = the networks see raw observations.
@@ -96,6 +96,12 @@ class MADDPG(Algorithm):
     def make_hierarchy(self) -> Hierarchy:
         """MADDPG ignores the env's levels: all agents act simultaneously (SPEC 2)."""
         return Hierarchy.flat(self.spec.n_roles)
+
+    def actor_param_groups(self) -> list[dict[str, Any]]:
+        """One optimiser parameter group per actor, each with its learning rate."""
+        return [
+            {"params": list(actor.parameters()), "lr": self.cfg.actor_lr} for actor in self.actors
+        ]
 
     def make_exploration(self) -> Exploration:
         """``algo.exploration``: ``gaussian`` action noise or adaptive ``param_noise``."""

@@ -52,6 +52,11 @@ class SmarlConfig(AlgoConfig):
     name: str = "smarl"
     follower_scale: FollowerScale = FollowerScale.alpha_over_m
     follower_norm: FollowerNorm = FollowerNorm.unit
+    # Two timescales: each level learns leader_lr_ratio times as fast as the level below it
+    # (actor lr of level h = actor_lr * ratio^(H-1-h)). Leaders that move slower than their
+    # followers respond see followers near their best response, as the Stackelberg gradient
+    # assumes (Fiez et al. 2020, "Implicit learning dynamics in Stackelberg games"); 1 = off.
+    leader_lr_ratio: float = 1.0
 
 
 def normalise(grad: list[Tensor], norm: FollowerNorm) -> list[Tensor]:
@@ -89,6 +94,16 @@ class SMARL(MADDPG):
                 f"level {hierarchy.levels[0]}; there SMARL is identical to MADDPG: use algo=maddpg"
             )
         return hierarchy
+
+    def actor_param_groups(self) -> list[dict[str, Any]]:
+        ratio = float(self.cfg.leader_lr_ratio)
+        if not 0.0 < ratio <= 1.0:
+            raise ConfigError(f"algo.leader_lr_ratio must be in (0, 1], got {ratio}")
+        depth = {lv: d for d, lv in enumerate(sorted(set(self.hierarchy.levels), reverse=True))}
+        groups = super().actor_param_groups()
+        for group, level in zip(groups, self.hierarchy.levels, strict=True):
+            group["lr"] = self.cfg.actor_lr * ratio ** depth[level]
+        return groups
 
     @property
     def alpha(self) -> float:
