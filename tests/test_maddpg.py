@@ -8,6 +8,7 @@ from smarl.algos.maddpg import reorder_to_next_roles
 
 def linear_maddpg(spec, **kw):
     """Actors a = tanh(W o + b) and critics Q = w . [x, a] + c (no hidden layers)."""
+    kw.setdefault("actor_preact_reg", 0.0)
     return make_algo("maddpg", spec, actor_hidden=[], critic_hidden=[], **kw)
 
 
@@ -82,3 +83,21 @@ def test_reorder_to_next_roles():
     out = reorder_to_next_roles(next_obs, roles)
     torch.testing.assert_close(out[0], torch.tensor([[2.0], [3.0]]))
     torch.testing.assert_close(out[1], torch.tensor([[1.0], [4.0]]))
+
+
+def test_preactivation_penalty_adds_its_gradient():
+    """loss_i + reg * mean(pre_i^2): the gradient grows by reg * d mean(pre^2) / d theta."""
+    spec = make_spec([0, 0], obs_dims=[2, 2], act_dims=[1, 1])
+    torch.manual_seed(0)
+    plain = linear_maddpg(spec)
+    torch.manual_seed(0)
+    regularised = linear_maddpg(spec, actor_preact_reg=0.5)
+    batch = random_batch(spec, size=6)
+    g0, m0 = plain.actor_gradients(batch)
+    g1, m1 = regularised.actor_gradients(batch)
+    torch.testing.assert_close(m0["actor_loss"], m1["actor_loss"])  # the reported loss is -Q
+    for i in range(2):
+        layer = plain.actors[i].net[0]
+        pre = batch.obs[i] @ layer.weight.T + layer.bias
+        d_weight = 0.5 * (2 * pre / batch.size).T @ batch.obs[i]
+        torch.testing.assert_close(g1[i][0] - g0[i][0], d_weight)

@@ -30,6 +30,7 @@ def build(alpha: float, scale: str, norm: str, levels=LEVELS, seed: int = 0):
         critic_hidden=[6],
         follower_scale=scale,
         follower_norm=norm,
+        actor_preact_reg=0.0,  # compared with the bare composed Q below
     )
     algo.actors.double()
     algo.critic.double()

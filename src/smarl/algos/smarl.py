@@ -129,7 +129,7 @@ class SMARL(MADDPG):
         return {j: actions[j] for j in followers}
 
     def actor_gradients(self, batch: Batch) -> tuple[list[list[Tensor]], dict[str, Tensor]]:
-        live = self.policy_actions(self.actors, batch.obs, batch.act)  # a_i = mu_i(o_i, a_L)
+        live, preact_penalty = self.live_actions(batch)  # a_i = mu_i(o_i, a_L)
         responses = [self.response_cascade(batch, i, live[i]) for i in range(self.n)]
         primary = [  # Q_i(x, a_L, a_i, stop_grad(a_F)); peers from the buffer
             self.with_action(
@@ -143,7 +143,10 @@ class SMARL(MADDPG):
         ]
         loss_p = -self.critic_values(self.critic, batch.obs, self.joint_actions(primary)).mean(1)
         loss_f = -self.critic_values(self.critic, batch.obs, self.joint_actions(follower)).mean(1)
-        grads_p = self.actor_grads(loss_p, retain_graph=True)  # a_i's graph is shared
+        # the regulariser belongs to the primary term; a_i's graph is shared with loss_f
+        grads_p = self.actor_grads(
+            loss_p + self.cfg.actor_preact_reg * preact_penalty, retain_graph=True
+        )
         grads_f = self.actor_grads(loss_f)
 
         alpha = self.alpha
