@@ -254,3 +254,41 @@ def test_m3ddpg_trains_end_to_end_on_the_market(compose, tmp_path):
     assert summary["algo"] == "m3ddpg" and summary["updates"] > 0
     quantities = summary["eval"]["info"]["quantities"]
     assert len(quantities) == 2 and all(0.0 <= q <= 150.0 for q in quantities)
+
+
+def minimax_cournot(n: int, demand: float, cost: float, q_max: float, adv_eps: float) -> float:
+    """The symmetric fixed point of M3DDPG on the market (SPEC 5.1), all firms on one level.
+
+    Firm i's profit falls in every other quantity (d pi_i / d q_j = -q_i < 0), so the worst case
+    raises each q_j by one normalised step: ``adv_eps`` in action units, ``delta = adv_eps q_max
+    / 2`` in quantity. Firm i best-responds to ``q_j + delta``: ``A - c - 2 q_i - sum_j (q_j +
+    delta) = 0``; symmetric: ``q = (A - c - (n - 1) delta) / (n + 1)`` (36 - 25 adv_eps here).
+    """
+    delta = adv_eps * q_max / 2
+    return (demand - cost - (n - 1) * delta) / (n + 1)
+
+
+def test_minimax_cournot_closed_form():
+    assert minimax_cournot(2, 120, 12, 150, 0.0) == 36.0  # Cournot-Nash
+    assert minimax_cournot(2, 120, 12, 150, 0.2) == 31.0
+    assert minimax_cournot(2, 120, 12, 150, 0.36) == 27.0  # joint monopoly: (A - c) / 4 each
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", [0, 1])
+def test_m3ddpg_on_the_market_reaches_the_minimax_fixed_point(compose, tmp_path, seed):
+    """Measured (seeds 0, 1): 30.2/31.5 and 31.2/31.1 against 31 (Cournot-Nash 36)."""
+    cfg = compose(
+        [
+            "algo=m3ddpg",
+            "algo.adv_eps=0.2",
+            "algo.activation=elu",
+            "algo.critic_hidden=[64,64]",
+            "total_steps=20000",
+            f"seed={seed}",
+            "progress=false",
+        ]
+    )
+    quantities = train(cfg, tmp_path)["eval"]["info"]["quantities"]
+    expected = minimax_cournot(2, 120.0, 12.0, 150.0, 0.2)
+    assert quantities == pytest.approx([expected] * 2, rel=0.05), quantities

@@ -62,18 +62,30 @@ def test_adaptation_rule():
     torch.testing.assert_close(noise.last_distance, torch.tensor([0.05, 0.5], dtype=torch.float64))
 
 
-def test_perturbed_policy_is_current_weights_plus_sigma_xi_resampled_every_interval():
+def group_actions(actor, sigma: float, xi: dict, x: torch.Tensor) -> torch.Tensor:
+    """Row block g of ``x`` through ``theta + sigma xi[g]``, one group at a time."""
+    groups = next(iter(xi.values())).shape[0]
+    outputs = []
+    for g, rows in enumerate(x.chunk(groups)):
+        params = {k: p.detach() + sigma * xi[k][g] for k, p in actor.named_parameters()}
+        outputs.append(functional_call(actor, params, (rows,)))
+    return torch.cat(outputs)
+
+
+@pytest.mark.parametrize("groups", [0, 1, 2])
+def test_perturbed_policy_is_current_weights_plus_sigma_xi_resampled_every_interval(groups):
     actors, noise = toy(0.1, interval=3)
+    noise.groups = groups
     x = torch.randn(8, 4)
     seen = []
     for step in range(7):
         noise.begin_step()
         sigma = float(noise.sigma[0])
-        xi = {k: v.clone() for k, v in noise.xi[0].items()}
-        seen.append(xi["net.0.weight"])
-        params = {k: p.detach() + sigma * xi[k] for k, p in actors[0].named_parameters()}
-        expected = functional_call(actors[0], params, (x,))
         got = noise.action(0, actors[0], x)
+        xi = noise.xi[0]
+        assert xi["net.0.weight"].shape == (groups or 8, 32, 4)  # 0 groups: one per copy
+        seen.append(xi["net.0.weight"].clone())
+        expected = group_actions(actors[0], sigma, xi, x)
         torch.testing.assert_close(got, expected)
         torch.testing.assert_close(
             noise.last_distance[0].float(), action_distance(expected, actors[0](x)).detach()
@@ -83,6 +95,11 @@ def test_perturbed_policy_is_current_weights_plus_sigma_xi_resampled_every_inter
                 actors[0].net[0].bias.add_(1.0)
     same = [torch.equal(seen[k], seen[k + 1]) for k in range(6)]
     assert same == [True, True, False, True, True, False]  # new xi at steps 0, 3, 6
+    if groups != 1:  # the groups explore differently
+        assert not torch.allclose(got[0], got[-1])
+    with pytest.raises(ValueError, match="3 groups do not divide a batch of 8 env copies"):
+        noise.groups = 3
+        noise.action(0, actors[0], x)
 
 
 def test_state_dict_round_trip_continues_identically():
@@ -107,11 +124,7 @@ def test_smarl_followers_see_the_perturbed_leader_action():
     noise = algo.exploration
 
     def perturbed(i, x):
-        params = {
-            k: p.detach() + float(sigma[i]) * noise.xi[i][k]
-            for k, p in algo.actors[i].named_parameters()
-        }
-        return functional_call(algo.actors[i], params, (x,))
+        return group_actions(algo.actors[i], float(sigma[i]), noise.xi[i], x)
 
     lead = perturbed(0, obs[0])
     torch.testing.assert_close(actions[0], lead)
@@ -128,7 +141,7 @@ def test_generator_is_seeded_from_the_run_seed_and_saved():
         torch.manual_seed(0)  # same networks; only the run seed differs
         ctx = TrainContext(spec=spec, total_steps=100, device=torch.device("cpu"), seed=seed)
         algo = ALGOS.build("maddpg", ALGOS.config("maddpg")(exploration="param_noise"), ctx)
-        algo.exploration.begin_step()
+        algo.act([torch.ones(4, 3)] * 2, explore=True)
         assert "generator" in algo.state_dict()["exploration"]
         return algo.exploration.xi[0]["net.0.weight"]
 
@@ -142,6 +155,7 @@ def test_generator_is_seeded_from_the_run_seed_and_saved():
         ("param_noise_adapt", 1.0, "adaptation factor must be > 1"),
         ("param_noise_target", 0.0, "target_distance > 0"),
         ("param_noise_interval", -2, "resample interval must be >= 1"),
+        ("param_noise_groups", -1, "groups must be >= 0"),
     ],
 )
 def test_bad_settings_fail_clearly(key, value, message):

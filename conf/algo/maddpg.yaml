@@ -20,5 +20,6 @@ param_noise_std: 0.2      # initial weight-noise sigma (thesis sec. 5.2)
 param_noise_target: 0.2   # target RMS action distance between perturbed and clean policy
 param_noise_adapt: 1.01   # sigma *= or /= this after every exploring step
 param_noise_interval: 0   # exploring steps between new perturbations; 0 = one episode
+param_noise_groups: 0     # independent perturbations over the env copies; 0 = one per copy
 obs_norm: false           # running mean/std per role and feature, clipped (SPEC 6)
 obs_norm_clip: 5.0

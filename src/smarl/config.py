@@ -51,6 +51,10 @@ class AlgoConfig:
     gamma: float = 0.95
     tau: float = 0.01  # Polyak rate: theta' <- tau * theta + (1 - tau) * theta'
     grad_clip: float = 0.5  # max L2 norm per agent's gradient; 0 disables clipping
+    # Actor loss + actor_preact_reg * mean(pre-tanh activation^2), as in the MADDPG authors' code:
+    # keeps policies out of tanh saturation, where the policy gradient vanishes and an actor
+    # pushed to a bound (e.g. a firm at quantity 0) could not come back. 0 disables it.
+    actor_preact_reg: float = 1e-3
     exploration: str = "gaussian"  # gaussian (action noise) | param_noise (smarl.exploration)
     noise_std: float = 0.3  # Gaussian action noise at the start of training
     noise_std_final: float = 0.1  # ... annealed linearly to this value
@@ -60,6 +64,7 @@ class AlgoConfig:
     param_noise_target: float = 0.2  # target RMS action distance, perturbed vs unperturbed policy
     param_noise_adapt: float = 1.01  # sigma is multiplied / divided by this after every step
     param_noise_interval: int = 0  # exploring steps between new perturbations; 0 = one episode
+    param_noise_groups: int = 0  # independent perturbations over the env copies; 0 = one each
     # Running observation normalisation (SPEC 6, author's code; smarl.normalization)
     obs_norm: bool = False
     obs_norm_clip: float = 5.0  # normalised observations are clipped to [-clip, clip]

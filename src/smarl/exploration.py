@@ -23,7 +23,7 @@ from typing import Any
 
 import torch
 from torch import Tensor, nn
-from torch.func import functional_call
+from torch.func import functional_call, vmap
 
 
 class Exploration(ABC):
@@ -91,20 +91,26 @@ def action_distance(perturbed: Tensor, clean: Tensor) -> Tensor:
 
 
 class AdaptiveParameterNoise(Exploration):
-    """Adaptive parameter-space noise, one perturbation and one ``sigma`` per actor (role).
+    """Adaptive parameter-space noise: ``sigma`` per actor (role), a perturbation per env copy.
 
-    * **Perturbation**: role ``i`` acts with ``theta_i + sigma_i xi_i``, ``xi_i ~ N(0, I)`` over
-      every weight and bias of its actor (no layer norm here, so nothing is excluded). The
-      offset is added to the actor's *current* weights at every step, so the exploring policy
-      follows the learning one and the measured distance is due to the noise alone.
-    * **Resampling**: a fresh ``xi`` every ``resample_interval`` exploring steps (the env's
-      episode length by default: one perturbation per episode, as in Plappert et al.). One
-      perturbation is shared by all ``B`` env copies, as in the paper's single environment.
-    * **Adaptation** (Plappert et al., eq. in sec. 3): after every exploring step, with ``d`` the
-      distance (:func:`action_distance`) between perturbed and unperturbed actions on the
-      inputs just acted on, ``sigma <- sigma * alpha`` if ``d <= delta`` else ``sigma / alpha``.
-      Multiplicative steps of ``alpha = 1.01`` keep ``d`` within about 1 % of ``delta`` once
-      adapted; the distance is recorded per role in :attr:`last_distance`.
+    * **Perturbation**: in group ``g`` of env copies, role ``i`` acts with
+      ``theta_i + sigma_i xi_ig``, ``xi_ig ~ N(0, I)`` over every weight and bias of its actor (no
+      layer norm here, so nothing is excluded). The offset is added to the actor's *current*
+      weights at every step, so the exploring policy follows the learning one and the measured
+      distance is due to the noise alone.
+    * **Groups**: ``groups`` independent perturbations, the ``B`` copies split into that many
+      contiguous blocks (0 = one per copy, the default). Plappert et al. perturb once per
+      rollout worker; a batched env's copies are such workers. One perturbation shared by all
+      copies would make every copy play the same action, so a step of ``B`` copies would add
+      ``B`` identical transitions (on the one-step market: a few hundred distinct actions in a
+      whole run). ``groups`` must divide ``B``; a few groups bound the memory (``groups`` copies
+      of the actor's weights) for large networks and many copies.
+    * **Resampling**: fresh ``xi`` every ``resample_interval`` exploring steps (the env's episode
+      length by default: one perturbation per episode, as in Plappert et al.).
+    * **Adaptation** (Plappert et al., sec. 3): after every exploring step, with ``d`` the
+      distance (:func:`action_distance`) between perturbed and unperturbed actions on the inputs
+      just acted on (all copies), ``sigma <- sigma * alpha`` if ``d <= delta`` else
+      ``sigma / alpha``. The distance is recorded per role in :attr:`last_distance`.
 
     All randomness comes from ``generator`` (seeded from the run seed by the algorithm).
     """
@@ -117,6 +123,7 @@ class AdaptiveParameterNoise(Exploration):
         adaptation: float,
         resample_interval: int,
         generator: torch.Generator,
+        groups: int = 0,
     ) -> None:
         if initial_std <= 0 or target_distance <= 0:
             raise ValueError(
@@ -129,47 +136,72 @@ class AdaptiveParameterNoise(Exploration):
             raise ValueError(
                 f"parameter noise resample interval must be >= 1, got {resample_interval}"
             )
+        if groups < 0:
+            raise ValueError(
+                f"parameter noise groups must be >= 0 (0 = one per copy), got {groups}"
+            )
         self.actors = actors
         self.target_distance = float(target_distance)
         self.adaptation = float(adaptation)
         self.resample_interval = int(resample_interval)
+        self.groups = int(groups)
         self.generator = generator
-        device = next(actors.parameters()).device
         self.sigma = torch.full((len(actors),), float(initial_std), dtype=torch.float64)
         self.last_distance = torch.full((len(actors),), float("nan"), dtype=torch.float64)
-        self.steps = 0  # exploring steps taken; a new xi is drawn when steps % interval == 0
+        self.steps = 0  # exploring steps taken
         self.env_steps = 0
-        self.xi: list[dict[str, Tensor]] = [
-            {name: torch.zeros_like(p, device=device) for name, p in actor.named_parameters()}
-            for actor in actors
-        ]
+        # xi[i][name]: [G, *param.shape]; drawn lazily (G follows the batch) and per period.
+        self.xi: list[dict[str, Tensor] | None] = [None] * len(actors)
+        self.xi_period = [-1] * len(actors)  # the resampling period each xi was drawn in
 
-    def resample(self) -> None:
-        """Draw a fresh standard-normal direction ``xi_i`` for every actor."""
-        for directions in self.xi:
-            for name, xi in directions.items():
-                directions[name] = torch.randn(
-                    xi.shape, device=xi.device, dtype=xi.dtype, generator=self.generator
-                )
+    @property
+    def period(self) -> int:
+        """The current resampling period (the last exploring step's)."""
+        return (self.steps - 1) // self.resample_interval
 
     def begin_step(self) -> None:
-        if self.steps % self.resample_interval == 0:
-            self.resample()
         self.steps += 1
 
-    def perturbed_parameters(self, role: int) -> dict[str, Tensor]:
-        """``theta_i + sigma_i xi_i`` for the current weights of actor ``role``."""
+    def n_groups(self, batch: int) -> int:
+        groups = self.groups or batch
+        if batch % groups:
+            raise ValueError(
+                f"parameter noise: {groups} groups do not divide a batch of {batch} env copies"
+            )
+        return groups
+
+    def directions(self, role: int, groups: int) -> dict[str, Tensor]:
+        """``xi_i`` ``[G, *shape]`` per parameter, redrawn when a new period starts."""
+        current = self.xi[role]
+        first = None if current is None else next(iter(current.values()))
+        if first is None or first.shape[0] != groups or self.xi_period[role] != self.period:
+            current = {
+                name: torch.randn(
+                    (groups, *p.shape), device=p.device, dtype=p.dtype, generator=self.generator
+                )
+                for name, p in self.actors[role].named_parameters()
+            }
+            self.xi[role], self.xi_period[role] = current, self.period
+        return current
+
+    def perturbed_parameters(self, role: int, groups: int) -> dict[str, Tensor]:
+        """``theta_i + sigma_i xi_ig`` for the current weights of actor ``role``: ``[G, ...]``."""
         sigma = float(self.sigma[role])
+        xi = self.directions(role, groups)
         return {
-            name: p.detach() + sigma * self.xi[role][name]
+            name: p.detach().unsqueeze(0) + sigma * xi[name]
             for name, p in self.actors[role].named_parameters()
         }
 
     @torch.no_grad()
     def action(self, role: int, actor: nn.Module, policy_input: Tensor) -> Tensor:
-        perturbed = functional_call(actor, self.perturbed_parameters(role), (policy_input,))
-        distance = float(action_distance(perturbed, actor(policy_input)))
-        self.adapt(role, distance)
+        batch = policy_input.shape[0]
+        groups = self.n_groups(batch)
+        params = self.perturbed_parameters(role, groups)
+        blocks = policy_input.reshape(groups, batch // groups, *policy_input.shape[1:])
+        perturbed = vmap(lambda prm, x: functional_call(actor, prm, (x,)))(params, blocks)
+        perturbed = perturbed.reshape(batch, *perturbed.shape[2:])
+        self.adapt(role, float(action_distance(perturbed, actor(policy_input))))
         return perturbed
 
     def adapt(self, role: int, distance: float) -> None:
@@ -191,7 +223,8 @@ class AdaptiveParameterNoise(Exploration):
             "generator": self.generator.get_state(),
             "sigma": self.sigma.clone(),
             "last_distance": self.last_distance.clone(),
-            "xi": [{k: v.clone() for k, v in d.items()} for d in self.xi],
+            "xi": [None if d is None else {k: v.clone() for k, v in d.items()} for d in self.xi],
+            "xi_period": list(self.xi_period),
             "steps": self.steps,
             "env_steps": self.env_steps,
         }
@@ -200,6 +233,7 @@ class AdaptiveParameterNoise(Exploration):
         self.generator.set_state(state["generator"])
         self.sigma = state["sigma"].clone()
         self.last_distance = state["last_distance"].clone()
-        self.xi = [{k: v.clone() for k, v in d.items()} for d in state["xi"]]
+        self.xi = [None if d is None else {k: v.clone() for k, v in d.items()} for d in state["xi"]]
+        self.xi_period = [int(k) for k in state["xi_period"]]
         self.steps = int(state["steps"])
         self.env_steps = int(state["env_steps"])

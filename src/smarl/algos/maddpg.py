@@ -124,6 +124,7 @@ class MADDPG(Algorithm):
                     cfg.param_noise_adapt,
                     cfg.param_noise_interval or self.spec.episode_length,
                     generator,
+                    cfg.param_noise_groups,
                 )
             except ValueError as err:
                 raise ConfigError(f"algo.param_noise_*: {err}") from None
@@ -176,6 +177,15 @@ class MADDPG(Algorithm):
         return [
             actors[i](self.hierarchy.policy_input(i, obs[i], leader_actions)) for i in range(self.n)
         ]
+
+    def live_actions(self, batch: Batch) -> tuple[list[Tensor], Tensor]:
+        """``a_i = mu_i(o_i, a_L(i))`` for every role (leaders' actions from the buffer), and the
+        pre-tanh penalty ``mean(pre_i^2)`` per role ``[N]`` (see ``actor_preact_reg``)."""
+        pre = [
+            self.actors[i].net(self.hierarchy.policy_input(i, batch.obs[i], batch.act))
+            for i in range(self.n)
+        ]
+        return [torch.tanh(p) for p in pre], torch.stack([p.pow(2).mean() for p in pre])
 
     def target_actions(self, next_obs: list[Tensor]) -> list[Tensor]:
         """Target policies' actions at ``x'``, level by level (SPEC 3.2; flat for MADDPG)."""
@@ -251,12 +261,13 @@ class MADDPG(Algorithm):
     def actor_gradients(self, batch: Batch) -> tuple[list[list[Tensor]], dict[str, Tensor]]:
         """Per-actor gradient of ``-Q_i(x, a_i = mu_i(o_i, a_L), a_-i from the buffer)``
         (thesis Alg. 1), before clipping; and the losses."""
-        live = self.policy_actions(self.actors, batch.obs, batch.act)
+        live, preact_penalty = self.live_actions(batch)
         per_member = [self.with_action(batch.act, {i: live[i]}) for i in range(self.n)]
         joint = self.adversarial_joint(self.critic, batch.obs, self.joint_actions(per_member))
         q = self.critic_values(self.critic, batch.obs, joint)  # M3DDPG eq. 2.9 if perturbed
         loss = -q.mean(dim=1)  # [N]; loss[i] depends on actor i only
-        return self.actor_grads(loss), {"actor_loss": loss.detach()}
+        regularised = loss + self.cfg.actor_preact_reg * preact_penalty
+        return self.actor_grads(regularised), {"actor_loss": loss.detach()}
 
     # ------------------------------------------------------------------ gradient plumbing
     @staticmethod
