@@ -14,6 +14,7 @@ critic_lr: 1.0e-3
 gamma: 0.95
 tau: 0.01
 grad_clip: 0.5
+actor_preact_reg: 1.0e-3   # + reg * mean(pre-tanh^2) in the actor loss (MADDPG authors' code)
 exploration: gaussian   # gaussian | param_noise
 noise_std: 0.3
 noise_std_final: 0.1

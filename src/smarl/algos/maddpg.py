@@ -170,14 +170,6 @@ class MADDPG(Algorithm):
         state = torch.cat(list(obs), dim=1)
         return critic(torch.cat([state.expand(self.n, -1, -1), joint], dim=2))
 
-    def policy_actions(
-        self, actors: nn.ModuleList, obs: Sequence[Tensor], leader_actions: Sequence[Tensor]
-    ) -> list[Tensor]:
-        """``mu_i(o_i, a_L(i))`` for every role, leaders' actions taken from ``leader_actions``."""
-        return [
-            actors[i](self.hierarchy.policy_input(i, obs[i], leader_actions)) for i in range(self.n)
-        ]
-
     def live_actions(self, batch: Batch) -> tuple[list[Tensor], Tensor]:
         """``a_i = mu_i(o_i, a_L(i))`` for every role (leaders' actions from the buffer), and the
         pre-tanh penalty ``mean(pre_i^2)`` per role ``[N]`` (see ``actor_preact_reg``)."""
