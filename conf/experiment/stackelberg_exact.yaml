@@ -10,3 +10,8 @@ algo:
   follower_norm: none
 schedule:
   alpha: 1.0
+
+# Deeper or wider hierarchies flatten the leader's objective (e.g. (108 - q0) q0 / 4 with three
+# levels instead of / 2) and its followers' responses take longer to settle: 40k steps give the
+# measured 5% accuracy on every structure we tried (README, tests/test_market_e2e.py).
+total_steps: 40000
