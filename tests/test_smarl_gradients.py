@@ -133,6 +133,9 @@ def test_scaling_and_normalisation(scale, norm):
             torch.testing.assert_close(got, gp + s * gf / denom)
         torch.testing.assert_close(metrics["g_f_l1"][i], sum(x.abs().sum() for x in g_f))
     assert float(metrics["alpha"]) == pytest.approx(alpha)
+    # diagnostics exist per leader; the bottom role (3) leads nobody
+    for key in ("L_p", "L_f", "g_p_l1", "g_f_l1"):
+        assert torch.isfinite(metrics[key][:3]).all() and torch.isnan(metrics[key][3])
 
 
 def test_two_agents_on_every_level():

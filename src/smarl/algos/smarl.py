@@ -151,34 +151,27 @@ class SMARL(MADDPG):
 
         alpha = self.alpha
         grads = []
-        nan = torch.tensor(float("nan"))
-        loss_f_log, g_p_l1, g_f_l1 = [], [], []
         for i in range(self.n):
             m = len(self.hierarchy.followers[i])
-            g_p_l1.append(l1_norm(grads_p[i]).detach() if m else nan)
             if m == 0:  # bottom level: a plain (leader-conditioned) MADDPG actor update
                 grads.append(grads_p[i])
-                loss_f_log.append(nan)
-                g_f_l1.append(nan)
                 continue
             scale = alpha / m if self.scale is FollowerScale.alpha_over_m else alpha
             g_f = normalise(grads_f[i], self.norm)
             grads.append([gp + scale * gf for gp, gf in zip(grads_p[i], g_f, strict=True)])
-            loss_f_log.append(loss_f[i].detach())
-            g_f_l1.append(l1_norm(grads_f[i]).detach())
-        metrics = {  # SPEC 3.5 diagnostics, per role (NaN where a role has no followers)
+
+        # SPEC 3.5 diagnostics, per role; NaN for the roles that lead nobody.
+        leads = torch.tensor([bool(f) for f in self.hierarchy.followers], device=loss_p.device)
+
+        def leaders_only(values: Tensor) -> Tensor:
+            return torch.where(leads, values.detach(), torch.nan)
+
+        metrics = {
             "actor_loss": loss_p.detach(),
-            "L_p": torch.stack(
-                [
-                    lp if m else nan
-                    for lp, m in zip(
-                        loss_p.detach(), map(len, self.hierarchy.followers), strict=True
-                    )
-                ]
-            ),
-            "L_f": torch.stack(loss_f_log),
-            "g_p_l1": torch.stack(g_p_l1),
-            "g_f_l1": torch.stack(g_f_l1),
+            "L_p": leaders_only(loss_p),
+            "L_f": leaders_only(loss_f),
+            "g_p_l1": leaders_only(torch.stack([l1_norm(g) for g in grads_p])),
+            "g_f_l1": leaders_only(torch.stack([l1_norm(g) for g in grads_f])),
             "alpha": torch.tensor(alpha),
         }
         return grads, metrics
