@@ -160,7 +160,9 @@ def test_perturbed_actions_are_clipped_and_own_action_kept_live():
 def test_actor_loss_and_gradient_use_the_perturbed_q():
     """eq. 2.9 with the perturbation a constant: d/dtheta_i -mean Q_i(x, a*_-i, mu_i(o_i))."""
     spec = three_roles()
-    algo = make_algo("m3ddpg", spec, activation="tanh", adv_eps=0.2, adv_eps_s=0.05)
+    algo = make_algo(
+        "m3ddpg", spec, activation="tanh", adv_eps=0.2, adv_eps_s=0.05, actor_preact_reg=0.0
+    )
     batch = random_batch(spec, size=6, seed=2)
     grads, metrics = algo.actor_gradients(batch)
     rates = perturbation_rates(spec.teams, 0.2, 0.05)

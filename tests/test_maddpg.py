@@ -1,5 +1,6 @@
 """MADDPG's critic target and actor loss on tiny linear networks, checked by hand."""
 
+import pytest
 import torch
 from conftest import make_algo, make_spec, random_batch
 
@@ -101,3 +102,12 @@ def test_preactivation_penalty_adds_its_gradient():
         pre = batch.obs[i] @ layer.weight.T + layer.bias
         d_weight = 0.5 * (2 * pre / batch.size).T @ batch.obs[i]
         torch.testing.assert_close(g1[i][0] - g0[i][0], d_weight)
+
+
+def test_learning_rates_decay_linearly_to_lr_final():
+    spec = make_spec([0, 0])
+    algo = make_algo("maddpg", spec, actor_lr=1e-3, critic_lr=2e-3, lr_final=0.1)  # T = 1000
+    for steps, factor in ((0, 1.0), (500, 0.55), (1000, 0.1), (5000, 0.1)):
+        algo.set_progress(steps)
+        assert all(g["lr"] == pytest.approx(1e-3 * factor) for g in algo.actor_opt.param_groups)
+        assert algo.critic_opt.param_groups[0]["lr"] == pytest.approx(2e-3 * factor)

@@ -11,6 +11,7 @@ critic_hidden: [64, 64]
 activation: elu      # elu (smooth critics: exact equilibria) | relu (thesis) | silu | tanh
 actor_lr: 1.0e-3
 critic_lr: 1.0e-3
+lr_final: 1.0        # both lrs decay linearly to this fraction over the run; 1 = constant
 gamma: 0.95
 tau: 0.01
 grad_clip: 0.5

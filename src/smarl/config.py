@@ -48,6 +48,9 @@ class AlgoConfig:
     activation: str = "elu"
     actor_lr: float = 1e-3
     critic_lr: float = 1e-3
+    # Both learning rates decay linearly to lr_final times their start value over total_steps
+    # (1 = constant): less SGD jitter at the end, so the final policies sit on the fixed point.
+    lr_final: float = 1.0
     gamma: float = 0.95
     tau: float = 0.01  # Polyak rate: theta' <- tau * theta + (1 - tau) * theta'
     grad_clip: float = 0.5  # max L2 norm per agent's gradient; 0 disables clipping

@@ -83,6 +83,10 @@ class MADDPG(Algorithm):
         # Adam is elementwise: one optimiser over all actors equals one optimiser per actor.
         self.actor_opt = make_adam(self.actor_param_groups(), cfg.actor_lr)
         self.critic_opt = make_adam(self.critic.parameters(), cfg.critic_lr)
+        for group in [*self.actor_opt.param_groups, *self.critic_opt.param_groups]:
+            group["base_lr"] = group["lr"]
+        if not 0.0 < cfg.lr_final <= 1.0:
+            raise ConfigError(f"algo.lr_final must be in (0, 1], got {cfg.lr_final}")
         self.exploration = self.make_exploration()
         # Running observation statistics (SPEC 6); None = the networks see raw observations.
         self.obs_normalizer = (
@@ -159,6 +163,11 @@ class MADDPG(Algorithm):
     def set_progress(self, env_steps: int) -> None:
         super().set_progress(env_steps)
         self.exploration.env_steps = env_steps
+        # linear learning-rate decay (algo.lr_final); a function of env_steps, so resumable
+        progress = min(env_steps / max(self.ctx.total_steps, 1), 1.0)
+        factor = 1.0 - (1.0 - self.cfg.lr_final) * progress
+        for group in [*self.actor_opt.param_groups, *self.critic_opt.param_groups]:
+            group["lr"] = group["base_lr"] * factor
 
     # ------------------------------------------------------------------ shared helpers
     def joint_actions(self, per_member: Sequence[Sequence[Tensor]]) -> Tensor:
