@@ -83,8 +83,11 @@ class MADDPG(Algorithm):
         # Adam is elementwise: one optimiser over all actors equals one optimiser per actor.
         self.actor_opt = make_adam(self.actor_param_groups(), cfg.actor_lr)
         self.critic_opt = make_adam(self.critic.parameters(), cfg.critic_lr)
-        for group in [*self.actor_opt.param_groups, *self.critic_opt.param_groups]:
-            group["base_lr"] = group["lr"]
+        # the configured (start) learning rates, which lr_final decays from; kept outside the
+        # optimisers' param_groups, so that loading an optimiser state does not replace them
+        self.base_lrs = [
+            group["lr"] for group in [*self.actor_opt.param_groups, *self.critic_opt.param_groups]
+        ]
         if not 0.0 < cfg.lr_final <= 1.0:
             raise ConfigError(f"algo.lr_final must be in (0, 1], got {cfg.lr_final}")
         self.exploration = self.make_exploration()
@@ -166,8 +169,9 @@ class MADDPG(Algorithm):
         # linear learning-rate decay (algo.lr_final); a function of env_steps, so resumable
         progress = min(env_steps / max(self.ctx.total_steps, 1), 1.0)
         factor = 1.0 - (1.0 - self.cfg.lr_final) * progress
-        for group in [*self.actor_opt.param_groups, *self.critic_opt.param_groups]:
-            group["lr"] = group["base_lr"] * factor
+        groups = [*self.actor_opt.param_groups, *self.critic_opt.param_groups]
+        for group, base_lr in zip(groups, self.base_lrs, strict=True):
+            group["lr"] = base_lr * factor
 
     # ------------------------------------------------------------------ shared helpers
     def joint_actions(self, per_member: Sequence[Sequence[Tensor]]) -> Tensor:
