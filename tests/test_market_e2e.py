@@ -54,12 +54,19 @@ def test_smarl_exact_finds_stackelberg_every_seed(compose, tmp_path, seed):
         ["env.levels=[0,0,1]"],
         ["env.demand=100", "env.cost=10"],
     ],
-    ids=["3-levels", "1-leader-2-followers", "1-leader-2-followers-seed1", "2-leaders-1-follower",
-         "other-prices"],
+    ids=[
+        "3-levels",
+        "1-leader-2-followers",
+        "1-leader-2-followers-seed1",
+        "2-leaders-1-follower",
+        "other-prices",
+    ],
 )
 def test_smarl_exact_finds_stackelberg_other_structures(compose, tmp_path, env_overrides):
     # three or more firms: 80k steps, as conf/experiment/stackelberg_exact.yaml says
-    steps = "total_steps=80000" if any("levels" in o for o in env_overrides) else "total_steps=40000"
+    steps = (
+        "total_steps=80000" if any("levels" in o for o in env_overrides) else "total_steps=40000"
+    )
     info = learned(compose, tmp_path, ["+experiment=stackelberg_exact", steps, *env_overrides])
     assert_within(info["quantities"], info["stackelberg"])
 
