@@ -111,3 +111,30 @@ def test_learning_rates_decay_linearly_to_lr_final():
         algo.set_progress(steps)
         assert all(g["lr"] == pytest.approx(1e-3 * factor) for g in algo.actor_opt.param_groups)
         assert algo.critic_opt.param_groups[0]["lr"] == pytest.approx(2e-3 * factor)
+
+
+def test_twin_critics_bootstrap_from_the_smaller_head():
+    spec = make_spec([0, 0], obs_dims=[2, 3], act_dims=[1, 2])
+    algo = linear_maddpg(spec, gamma=0.9, twin_critics=True)
+    assert algo.critic.members == 4  # member h * N + i
+    batch = random_batch(spec, size=5)
+    y = algo.critic_target(batch)
+    x_next = torch.cat(batch.next_obs, 1)
+    a_next = [torch.tanh(algo.target_actors[k].net(batch.next_obs[k])) for k in range(2)]
+    inp = torch.cat([x_next, *a_next], 1)
+    layer = algo.target_critic.net[0]
+    for i in range(2):
+        heads = [(inp @ layer.weight[h * 2 + i] + layer.bias[h * 2 + i]).squeeze(1) for h in (0, 1)]
+        expected = batch.reward[:, i] + 0.9 * (1 - batch.done[:, i]) * torch.minimum(*heads)
+        torch.testing.assert_close(y[:, i], expected)
+    # the actors follow the first head only
+    x = torch.cat(batch.obs, 1)
+    q_first = algo.critic_values(algo.critic, batch.obs, algo.joint_actions([batch.act] * 2))
+    first = algo.critic.net[0]
+    for i in range(2):
+        by_hand = torch.cat([x, *batch.act], 1) @ first.weight[i] + first.bias[i]
+        torch.testing.assert_close(q_first[i], by_hand.squeeze(1))
+    # and the update trains both heads of every role
+    before = algo.critic.net[0].weight.detach().clone()
+    algo.critic_update(batch)
+    assert (algo.critic.net[0].weight.detach() != before).flatten(1).any(1).all()

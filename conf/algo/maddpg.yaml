@@ -6,6 +6,7 @@ defaults:
 name: maddpg
 actor_hidden: [64, 64]
 critic_hidden: [64, 64]
+twin_critics: false  # clipped double-Q (TD3): two critics per role, bootstrap from the smaller
 activation: elu      # elu (smooth critics: exact equilibria) | relu (thesis) | silu | tanh
 actor_lr: 1.0e-3
 critic_lr: 1.0e-3

@@ -42,6 +42,10 @@ class AlgoConfig:
     name: str = MISSING
     actor_hidden: list[int] = field(default_factory=lambda: [64, 64])
     critic_hidden: list[int] = field(default_factory=lambda: [64, 64])
+    # Clipped double-Q (TD3, Fujimoto et al. 2018): two critics per role, trained on the same
+    # target, the target bootstraps from the smaller; counters the overestimation that an actor
+    # exploiting one critic's errors causes. The actors follow the first critic.
+    twin_critics: bool = False
     # Hidden activation of actors and critics: elu | relu (the thesis's) | silu | tanh. Smooth
     # activations make the critic's action-gradient smooth, which the policy gradient needs to
     # land on an equilibrium exactly (measured on the market game, see README).

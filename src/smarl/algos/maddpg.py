@@ -75,9 +75,10 @@ class MADDPG(Algorithm):
             for i in range(self.n)
         ).to(self.device)
         critic_in = sum(spec.obs_dims) + sum(spec.act_dims)
-        self.critic = CriticEnsemble(self.n, critic_in, cfg.critic_hidden, cfg.activation).to(
-            self.device
-        )
+        self.heads = 2 if cfg.twin_critics else 1  # critics per role; member h * N + i
+        self.critic = CriticEnsemble(
+            self.heads * self.n, critic_in, cfg.critic_hidden, cfg.activation
+        ).to(self.device)
         self.target_actors = copy.deepcopy(self.actors).requires_grad_(False)
         self.target_critic = copy.deepcopy(self.critic).requires_grad_(False)
         # Adam is elementwise: one optimiser over all actors equals one optimiser per actor.
@@ -178,10 +179,17 @@ class MADDPG(Algorithm):
         """Critic action input ``[N, B, sum(act_dims)]``: member ``i`` sees ``per_member[i]``."""
         return torch.stack([torch.cat(list(actions), dim=1) for actions in per_member])
 
-    def critic_values(self, critic: CriticEnsemble, obs: Sequence[Tensor], joint: Tensor) -> Tensor:
-        """``Q_i(x, joint[i])`` for every member ``i``: ``[N, B]``; ``x`` = all observations."""
+    def critic_heads(self, critic: CriticEnsemble, obs: Sequence[Tensor], joint: Tensor) -> Tensor:
+        """``Q_i(x, joint[i])`` of every critic head and role: ``[heads, N, B]``."""
         state = torch.cat(list(obs), dim=1)
-        return critic(torch.cat([state.expand(self.n, -1, -1), joint], dim=2))
+        members = self.heads * self.n
+        inputs = torch.cat([state.expand(members, -1, -1), joint.repeat(self.heads, 1, 1)], dim=2)
+        return critic(inputs).view(self.heads, self.n, -1)
+
+    def critic_values(self, critic: CriticEnsemble, obs: Sequence[Tensor], joint: Tensor) -> Tensor:
+        """``Q_i(x, joint[i])`` for every role ``i`` (first head): ``[N, B]``; ``x`` = all
+        observations. What the actors (and M3DDPG's adversary) differentiate."""
+        return self.critic_heads(critic, obs, joint)[0]
 
     def live_actions(self, batch: Batch) -> tuple[list[Tensor], Tensor]:
         """``a_i = mu_i(o_i, a_L(i))`` for every role (leaders' actions from the buffer), and the
@@ -241,7 +249,8 @@ class MADDPG(Algorithm):
         next_actions = self.target_actions(next_obs)
         joint = self.joint_actions([next_actions] * self.n)
         joint = self.adversarial_joint(self.target_critic, next_obs, joint)  # M3DDPG eq. 2.10
-        q_next = self.critic_values(self.target_critic, next_obs, joint).T  # [B, N]
+        # [B, N]; with twin critics the smaller of the two (clipped double-Q)
+        q_next = self.critic_heads(self.target_critic, next_obs, joint).amin(dim=0).T
         if batch.next_role is not None:
             q_next = q_next.gather(1, batch.next_role)
         not_done = 1.0 - batch.done  # [B, N]: per role, e.g. only the vehicle that crashed
@@ -249,14 +258,14 @@ class MADDPG(Algorithm):
 
     def critic_update(self, batch: Batch) -> dict[str, Tensor]:
         target = self.critic_target(batch)
-        q = self.critic_values(self.critic, batch.obs, self.joint_actions([batch.act] * self.n))
-        loss = (q - target.T).pow(2).mean(dim=1)  # [N], one TD loss per critic
+        q = self.critic_heads(self.critic, batch.obs, self.joint_actions([batch.act] * self.n))
+        loss = (q - target.T).pow(2).mean(dim=2)  # [heads, N], one TD loss per critic
         self.critic_opt.zero_grad(set_to_none=True)
         loss.sum().backward()  # members are independent: the sum gives each its own gradient
         if self.cfg.grad_clip > 0:
             self.critic.clip_member_grads_(self.cfg.grad_clip)
         self.critic_opt.step()
-        return {"critic_loss": loss.detach(), "q_mean": q.detach().mean(dim=1)}
+        return {"critic_loss": loss.detach().mean(dim=0), "q_mean": q.detach().mean(dim=(0, 2))}
 
     def actor_update(self, batch: Batch) -> dict[str, Tensor]:
         grads, metrics = self.actor_gradients(batch)
