@@ -5,4 +5,4 @@ cd "$(dirname "$0")/.."
 bash scripts/setup.sh
 . .venv/bin/activate
 ruff check src tests
-python -m pytest -q "$@"
+python -m pytest -q --durations=10 "$@"
