@@ -16,6 +16,16 @@ from smarl.schedules import StaticConfig, make_schedule
 
 load_plugins()
 
+# Overrides for a seconds-long training run (smoke tests): 24 rollout steps of 64 copies.
+SHORT_RUN = [
+    "total_steps=1536",
+    "warmup_steps=512",
+    "batch_size=64",
+    "updates_per_step=0.05",
+    "eval_interval=0",
+    "progress=false",
+]
+
 
 def make_spec(
     levels: Sequence[int],

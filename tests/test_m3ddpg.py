@@ -2,7 +2,7 @@
 
 import pytest
 import torch
-from conftest import make_algo, make_spec, random_batch
+from conftest import SHORT_RUN, make_algo, make_spec, random_batch
 from torch.func import functional_call
 
 from smarl.algos.m3ddpg import perturbation_rates
@@ -240,18 +240,7 @@ def test_bad_settings_fail_clearly(overrides, message):
 
 
 def test_m3ddpg_trains_end_to_end_on_the_market(compose, tmp_path):
-    cfg = compose(
-        [
-            "algo=m3ddpg",
-            "algo.adv_eps=0.2",
-            "total_steps=1536",
-            "warmup_steps=512",
-            "batch_size=64",
-            "updates_per_step=0.05",
-            "eval_interval=0",
-            "progress=false",
-        ]
-    )
+    cfg = compose(["algo=m3ddpg", "algo.adv_eps=0.2", *SHORT_RUN])
     summary = train(cfg, tmp_path)
     assert summary["algo"] == "m3ddpg" and summary["updates"] > 0
     quantities = summary["eval"]["info"]["quantities"]

@@ -2,7 +2,7 @@
 
 import pytest
 import torch
-from conftest import make_algo, make_spec
+from conftest import SHORT_RUN, make_algo, make_spec
 from torch import nn
 from torch.func import functional_call
 
@@ -166,18 +166,7 @@ def test_bad_settings_fail_clearly(key, value, message):
 
 
 def test_param_noise_trains_end_to_end_on_the_market(compose, tmp_path):
-    cfg = compose(
-        [
-            "algo=smarl",
-            "algo.exploration=param_noise",
-            "total_steps=1536",
-            "warmup_steps=512",
-            "batch_size=64",
-            "updates_per_step=0.05",
-            "eval_interval=0",
-            "progress=false",
-        ]
-    )
+    cfg = compose(["algo=smarl", "algo.exploration=param_noise", *SHORT_RUN])
     summary = train(cfg, tmp_path)
     assert summary["updates"] > 0
     state = torch.load(next((tmp_path / "checkpoints").glob("*.pt")), weights_only=True)
