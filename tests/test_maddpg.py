@@ -13,6 +13,12 @@ def linear_maddpg(spec, **kw):
     return make_algo("maddpg", spec, actor_hidden=[], critic_hidden=[], **kw)
 
 
+def target_critic_input_by_hand(algo, batch):
+    """``[x', a'_0, a'_1]`` with the linear target actors ``a' = tanh(W o' + b)``."""
+    a_next = [torch.tanh(algo.target_actors[k].net(o)) for k, o in enumerate(batch.next_obs)]
+    return torch.cat([*batch.next_obs, *a_next], 1)
+
+
 def test_maddpg_ignores_levels_and_sees_no_leader_actions():
     algo = linear_maddpg(make_spec([0, 1, 2]))
     assert algo.hierarchy.levels == (0, 0, 0)
@@ -25,9 +31,7 @@ def test_critic_target_by_hand():
     batch = random_batch(spec, size=5)
     y = algo.critic_target(batch)
 
-    x_next = torch.cat(batch.next_obs, 1)
-    a_next = [torch.tanh(algo.target_actors[k].net(batch.next_obs[k])) for k in range(2)]
-    inp = torch.cat([x_next, *a_next], 1)
+    inp = target_critic_input_by_hand(algo, batch)
     layer = algo.target_critic.net[0]
     for i in range(2):
         q_next = inp @ layer.weight[i] + layer.bias[i]
@@ -119,9 +123,7 @@ def test_twin_critics_bootstrap_from_the_smaller_head():
     assert algo.critic.members == 4  # member h * N + i
     batch = random_batch(spec, size=5)
     y = algo.critic_target(batch)
-    x_next = torch.cat(batch.next_obs, 1)
-    a_next = [torch.tanh(algo.target_actors[k].net(batch.next_obs[k])) for k in range(2)]
-    inp = torch.cat([x_next, *a_next], 1)
+    inp = target_critic_input_by_hand(algo, batch)
     layer = algo.target_critic.net[0]
     for i in range(2):
         heads = [(inp @ layer.weight[h * 2 + i] + layer.bias[h * 2 + i]).squeeze(1) for h in (0, 1)]
