@@ -46,6 +46,15 @@ class AlgoConfig:
     # target, the target bootstraps from the smaller; counters the overestimation that an actor
     # exploiting one critic's errors causes. The actors follow the first critic.
     twin_critics: bool = False
+    # Target policy smoothing (TD3): the critic target's next actions get Gaussian noise of
+    # this std, clipped to +-target_noise_clip, then clamped to [-1, 1]; the target then
+    # averages Q' over a small action neighbourhood, so that the actors cannot exploit a
+    # narrow peak of critic error. 0 disables it (MADDPG, thesis).
+    target_noise: float = 0.0
+    target_noise_clip: float = 0.5
+    # Delayed policy updates (TD3): actors and all targets move once every policy_delay
+    # critic updates, so the critics track a slower-moving policy. 1 = every update.
+    policy_delay: int = 1
     # Hidden activation of actors and critics: elu | relu (the thesis's) | silu | tanh. Smooth
     # activations make the critic's action-gradient smooth, which the policy gradient needs to
     # land on an equilibrium exactly (measured on the market game, see README).

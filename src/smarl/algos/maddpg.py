@@ -92,6 +92,17 @@ class MADDPG(Algorithm):
         if not 0.0 < cfg.lr_final <= 1.0:
             raise ConfigError(f"algo.lr_final must be in (0, 1], got {cfg.lr_final}")
         self.exploration = self.make_exploration()
+        if cfg.target_noise < 0 or cfg.target_noise_clip < 0:
+            raise ConfigError(
+                f"algo.target_noise ({cfg.target_noise}) and algo.target_noise_clip "
+                f"({cfg.target_noise_clip}) must be >= 0"
+            )
+        if cfg.policy_delay < 1:
+            raise ConfigError(f"algo.policy_delay must be >= 1, got {cfg.policy_delay}")
+        # target policy smoothing noise (algo.target_noise), its own stream so that turning it
+        # on does not change the exploration noise
+        self.target_noise_rng = torch.Generator(device=self.device)
+        self.target_noise_rng.manual_seed(self.ctx.seed + 104729)
         # Running observation statistics (SPEC 6); None = the networks see raw observations.
         self.obs_normalizer = (
             ObservationNormalizer(spec.obs_dims, cfg.obs_norm_clip, self.device)
@@ -201,8 +212,23 @@ class MADDPG(Algorithm):
         return [torch.tanh(p) for p in pre], torch.stack([p.pow(2).mean() for p in pre])
 
     def target_actions(self, next_obs: list[Tensor]) -> list[Tensor]:
-        """Target policies' actions at ``x'``, level by level (SPEC 3.2; flat for MADDPG)."""
-        return self.hierarchy.cascade(lambda i, x: self.target_actors[i](x), next_obs)
+        """Target policies' actions at ``x'``, level by level (SPEC 3.2; flat for MADDPG).
+
+        With ``algo.target_noise`` each action is smoothed (TD3) before the levels below see
+        it, as executed actions are when acting."""
+        return self.hierarchy.cascade(
+            lambda i, x: self.smooth_target_action(self.target_actors[i](x)), next_obs
+        )
+
+    def smooth_target_action(self, action: Tensor) -> Tensor:
+        """``clamp(a + clip(eps, -c, c), -1, 1)``, ``eps ~ N(0, target_noise^2)`` (TD3)."""
+        if self.cfg.target_noise == 0:
+            return action
+        noise = torch.randn(
+            action.shape, generator=self.target_noise_rng, device=action.device
+        ).mul_(self.cfg.target_noise)
+        clip = self.cfg.target_noise_clip
+        return (action + noise.clamp_(-clip, clip)).clamp_(-1.0, 1.0)
 
     # ------------------------------------------------------------------ update
     def update(self, batch: Batch) -> dict[str, Tensor]:
@@ -211,10 +237,11 @@ class MADDPG(Algorithm):
         # statistics then apply).
         batch = replace(batch, obs=self.normalise_obs(batch.obs))
         metrics = self.critic_update(batch)
-        metrics.update(self.actor_update(batch))
+        if self.updates % self.cfg.policy_delay == 0:  # TD3's delayed policy update
+            metrics.update(self.actor_update(batch))
+            polyak_update_(self.target_actors, self.actors, self.cfg.tau)
+            polyak_update_(self.target_critic, self.critic, self.cfg.tau)
         metrics.update(self.exploration.diagnostics())
-        polyak_update_(self.target_actors, self.actors, self.cfg.tau)
-        polyak_update_(self.target_critic, self.critic, self.cfg.tau)
         self.updates += 1
         return metrics
 
@@ -329,6 +356,7 @@ class MADDPG(Algorithm):
             "critic_opt": self.critic_opt.state_dict(),
             "exploration": self.exploration.state_dict(),
             "obs_norm": None if self.obs_normalizer is None else self.obs_normalizer.state_dict(),
+            "target_noise_rng": self.target_noise_rng.get_state(),
             "updates": self.updates,
             "env_steps": self.env_steps,
         }
@@ -345,5 +373,7 @@ class MADDPG(Algorithm):
             if state.get("obs_norm") is None:
                 raise ValueError("checkpoint has no observation statistics but algo.obs_norm=true")
             self.obs_normalizer.load_state_dict(state["obs_norm"])
+        if "target_noise_rng" in state:  # absent in checkpoints from before TD3 smoothing
+            self.target_noise_rng.set_state(state["target_noise_rng"])
         self.updates = int(state["updates"])
         self.set_progress(int(state["env_steps"]))
