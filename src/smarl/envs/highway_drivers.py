@@ -1,0 +1,139 @@
+"""Hand-written highway drivers, for scale: what the learned policies' returns compare with.
+
+    python -m smarl.envs.highway_drivers [--env highway_easy|highway_hard] [--copies 512]
+
+Prints, per driver, the mean return of each role over ``--copies`` whole episodes (one per
+copy), the fraction of episodes that ended in a crash and the mean forward speed [m/s]:
+
+* ``zero``: every action 0 (keep the initial speed and a straight heading; crashes into the
+  first slower obstacle in its lane);
+* ``follow``: lane keeping, no lane change, speed matched to the vehicle ahead (never faster
+  than a safe gap allows);
+* ``overtake``: ``follow`` plus a change to the adjacent lane with the largest free gap when
+  the own lane is blocked, at up to max_speed.
+
+The drivers read the simulation state directly (positions of every vehicle), so they are an
+upper reference for what a policy that sees the SPEC 5.4 observation could do, not a baseline
+that plays by the same rules.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+
+import torch
+
+from smarl.envs.highway import HighwayConfig, HighwayEnv
+
+LOOKAHEAD = 200.0  # m: a free lane's gap
+HARD_OFFSET = 0.65  # m: conf/env/highway_hard.yaml's obstacle_offset
+
+
+def lane_gaps(env: HighwayEnv) -> tuple[torch.Tensor, torch.Tensor]:
+    """Per copy, learning vehicle and lane: the gap to the nearest vehicle ahead in that lane
+    [m] and its speed, ``[B, A, L]`` each (``LOOKAHEAD`` and max_speed where the lane is free)."""
+    cfg, s = env.cfg, env.state
+    a = env.n_agents
+    centres = (torch.arange(cfg.n_lanes) + 0.5) * cfg.lane_width  # [L]
+    dx = s.x[:, None, :] - s.x[:, :a, None]  # [B, A, V]: others relative to each agent
+    in_lane = (s.y[:, None, :, None] - centres).abs() < 0.5 * cfg.lane_width + cfg.vehicle_width
+    ahead = (dx > -cfg.vehicle_length)[..., None] & in_lane  # [B, A, V, L]
+    ahead &= ~torch.eye(a, s.x.shape[1], dtype=torch.bool)[None, :, :, None]  # not itself
+    gap = torch.where(ahead, dx[..., None], torch.full_like(ahead, LOOKAHEAD, dtype=dx.dtype))
+    gap, nearest = gap.min(dim=2)  # [B, A, L]
+    speed = s.speed[:, None, :, None].expand_as(ahead).gather(2, nearest[:, :, None]).squeeze(2)
+    return gap, torch.where(gap < LOOKAHEAD, speed, torch.full_like(speed, cfg.max_speed))
+
+
+def drive(env: HighwayEnv, overtake: bool) -> torch.Tensor:
+    """Rate actions ``[B, A, 2]`` per learning vehicle (not per role) for lane keeping, a safe
+    following speed and (``overtake``) lane changes."""
+    cfg, s = env.cfg, env.state
+    a = env.n_agents
+    x_y, heading, speed = s.y[:, :a], s.heading[:, :a], s.speed[:, :a]
+    lane = (x_y / cfg.lane_width).floor().clamp(0, cfg.n_lanes - 1).long()  # [B, A]
+    gap, lead_speed = lane_gaps(env)
+    own_gap = gap.gather(2, lane[..., None]).squeeze(2)
+    target = lane
+    if overtake:
+        # the adjacent lane (or the own one) with the largest gap, when the own lane is blocked
+        best = lane.clone()
+        best_gap = own_gap.clone()
+        for step in (-1, 1):
+            other = (lane + step).clamp(0, cfg.n_lanes - 1)
+            other_gap = gap.gather(2, other[..., None]).squeeze(2)
+            better = (other_gap > best_gap + 10.0) & (own_gap < 60.0)
+            best = torch.where(better, other, best)
+            best_gap = torch.where(better, other_gap, best_gap)
+        target = best
+    y_target = (target.float() + 0.5) * cfg.lane_width
+    target_gap = torch.minimum(own_gap, gap.gather(2, target[..., None]).squeeze(2))
+    target_lead = torch.where(
+        own_gap <= gap.gather(2, target[..., None]).squeeze(2),
+        lead_speed.gather(2, lane[..., None]).squeeze(2),
+        lead_speed.gather(2, target[..., None]).squeeze(2),
+    )
+    # speed: approach the vehicle ahead down to a 12 m gap, never above max_speed
+    v_des = (target_lead + 0.4 * (target_gap - 12.0)).clamp(0.0, cfg.max_speed)
+    a_des = (1.5 * (v_des - speed)).clamp(-cfg.max_acceleration, cfg.max_acceleration)
+    per_action = cfg.substeps / cfg.physics_hz  # s per action
+    a0 = (a_des - s.acceleration) / (cfg.acceleration_rate * per_action)
+    # steering: a lateral speed towards the target lane's centre (at most 1.5 m/s and 0.1 rad), its
+    # heading reached in about 0.3 s (bicycle model: heading' ~= v * steering / wheelbase)
+    moving = speed.clamp(min=1.0)
+    psi_des = ((-0.8 * (x_y - y_target)).clamp(-1.5, 1.5) / moving).clamp(-0.1, 0.1)
+    delta_des = (cfg.wheelbase * (psi_des - heading) / (0.3 * moving)).clamp(-0.3, 0.3)
+    a1 = (delta_des - s.steering) / (math.radians(cfg.steering_rate) * per_action)
+    return torch.stack([a0, a1], dim=-1).clamp(-1.0, 1.0)
+
+
+def evaluate(env: HighwayEnv, driver: str, seed: int = 0) -> dict[str, float]:
+    """One episode per copy of ``env`` with ``driver`` (zero | follow | overtake): mean return
+    per role, crash rate (episodes ended by a collision) and mean forward speed [m/s]."""
+    if driver not in DRIVERS:
+        raise ValueError(f"unknown driver {driver!r}; valid: {', '.join(DRIVERS)}")
+    copies, n = env.num_envs, env.n_agents
+    env.reset(seed=seed)
+    returns = torch.zeros(copies, n)
+    crashed = torch.zeros(copies, dtype=torch.bool)
+    speed_sum, speed_count = torch.zeros(()), torch.zeros(())
+    active = torch.ones(copies, dtype=torch.bool)
+    while active.any():
+        if driver == "zero":
+            per_vehicle = torch.zeros(copies, n, 2)
+        else:
+            per_vehicle = drive(env, overtake=driver == "overtake")
+        by_role = per_vehicle.gather(1, env.vehicle_of_role[..., None].expand(-1, -1, 2))
+        forward = env.state.speed[:, :n] * torch.cos(env.state.heading[:, :n])
+        step = env.step(list(by_role.unbind(dim=1)))
+        returns += step.reward * active[:, None]
+        crashed |= active & step.terminated_per_role().any(dim=1)
+        speed_sum += (forward * active[:, None]).sum()
+        speed_count += active.sum() * n
+        active &= ~step.done
+    out = {f"return/{name}": returns[:, k].mean().item() for k, name in enumerate(env.spec.names)}
+    out["crash_rate"] = crashed.float().mean().item()
+    out["mean_forward_speed"] = (speed_sum / speed_count).item()
+    return out
+
+
+DRIVERS = ("zero", "follow", "overtake")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--env", default="highway_easy", choices=["highway_easy", "highway_hard"])
+    parser.add_argument("--copies", type=int, default=512)
+    parser.add_argument("--seed", type=int, default=0)
+    args = parser.parse_args()
+    torch.set_num_threads(1)
+    offset = HighwayConfig.obstacle_offset if args.env == "highway_easy" else HARD_OFFSET
+    env = HighwayEnv(HighwayConfig(name=args.env, obstacle_offset=offset), args.copies)
+    for driver in DRIVERS:
+        figures = evaluate(env, driver, args.seed)
+        print(driver, {k: round(v, 2) for k, v in figures.items()})
+
+
+if __name__ == "__main__":
+    main()

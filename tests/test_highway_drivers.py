@@ -1,0 +1,39 @@
+"""The hand-written highway drivers (smarl.envs.highway_drivers): the env rewards good driving.
+
+If the physics, the collision checks or the reward were wrong (a steering sign, a crash not
+detected, speed not rewarded), lane keeping would leave the road, braking would not save the
+car, or overtaking would not pay; these orderings would then fail.
+"""
+
+import pytest
+import torch
+
+from smarl.envs.highway import HighwayConfig, HighwayEnv
+from smarl.envs.highway_drivers import evaluate
+
+
+@pytest.fixture(scope="module")
+def easy_figures():
+    torch.set_num_threads(1)
+    env = HighwayEnv(HighwayConfig(), num_envs=64)
+    return {driver: evaluate(env, driver) for driver in ("zero", "follow", "overtake")}
+
+
+def test_following_never_crashes_and_beats_driving_blind(easy_figures):
+    zero, follow = easy_figures["zero"], easy_figures["follow"]
+    assert follow["crash_rate"] == 0.0
+    assert zero["crash_rate"] > 0.5  # a constant speed runs into the first slower obstacle
+    assert follow["return/leader"] > zero["return/leader"] + 50
+
+
+def test_overtaking_is_faster_and_scores_best(easy_figures):
+    follow, overtake = easy_figures["follow"], easy_figures["overtake"]
+    assert overtake["mean_forward_speed"] > follow["mean_forward_speed"] + 3.0
+    assert overtake["return/leader"] > follow["return/leader"] + 50
+    assert overtake["crash_rate"] < 0.25
+
+
+def test_unknown_driver_lists_the_valid_ones():
+    env = HighwayEnv(HighwayConfig(), num_envs=2)
+    with pytest.raises(ValueError, match="valid: zero, follow, overtake"):
+        evaluate(env, "reckless")
