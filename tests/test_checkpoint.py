@@ -172,3 +172,17 @@ def test_saved_config_comes_back_typed(compose):
     with pytest.raises(CheckpointError, match=r"differs in: seed"):
         check_same_run(container, {**container, "seed": 7}, Path("x.pt"))
     check_same_run(container, {**container, "progress": True}, Path("x.pt"))  # allowed
+
+
+def test_a_setting_added_since_the_checkpoint_compares_at_its_default(compose):
+    """A checkpoint written before an option existed resumes when the option is at its
+    default (new options default to the old behaviour) and is refused when it is not."""
+    container = config_container(compose(["algo=maddpg", "env=market"]))
+    older = {**container, "algo": {k: v for k, v in container["algo"].items() if k != "tau"}}
+    check_same_run(older, container, Path("x.pt"))  # tau at its default: the same run
+    changed = {**container, "algo": {**container["algo"], "tau": 0.5}}
+    with pytest.raises(CheckpointError, match=r"differs in: algo"):
+        check_same_run(older, changed, Path("x.pt"))
+    unknown = {**container, "algo": {**container["algo"], "retired_option": 1}}
+    with pytest.raises(CheckpointError, match=r"differs in: algo"):
+        check_same_run(unknown, container, Path("x.pt"))

@@ -164,6 +164,28 @@ def test_easy_obstacles_are_centred_and_hard_ones_offset() -> None:
         make_env(obstacle_offset=0.7)  # would push a 1.2 m obstacle out of its 2.5 m lane
 
 
+def test_observe_heading_appends_the_scaled_heading_to_the_own_features() -> None:
+    plain = make_env(2, n_obstacles=1, n_observed_obstacles=1)
+    with_heading = make_env(2, n_obstacles=1, n_observed_obstacles=1, observe_heading=True)
+    assert with_heading.spec.obs_dims == tuple(d + 1 for d in plain.spec.obs_dims)
+    state = {
+        "x": torch.tensor([[0.0, 10.0, 50.0], [5.0, 0.0, 60.0]]),
+        "heading": torch.tensor([[0.1, -0.2, 0.0], [0.05, 0.3, 0.0]]),
+        "speed": torch.tensor([[1.0, 8.0, 6.0], [12.0, 3.0, 6.0]]),
+    }
+    for env in (plain, with_heading):
+        env.reset(seed=0)
+        env.set_state(**state)
+    seen, base = with_heading.observe(), plain.observe()
+    for role in range(2):
+        vehicle = with_heading.vehicle_of_role[:, role]
+        expected = state["heading"].gather(1, vehicle[:, None]).squeeze(1) / 0.5
+        torch.testing.assert_close(seen[role][:, 6], expected)
+        # every SPEC feature is unchanged, the heading only shifts the relative ones by one
+        torch.testing.assert_close(seen[role][:, :6], base[role][:, :6])
+        torch.testing.assert_close(seen[role][:, 7:], base[role][:, 6:])
+
+
 def test_reset_is_seeded_and_state_dict_restores_the_env() -> None:
     env = make_env(8, obstacle_offset=0.3)
     first = torch.stack(env.reset(seed=5))

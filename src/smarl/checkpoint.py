@@ -294,7 +294,15 @@ def load_run_config(run_dir: str | Path) -> DictConfig:
 
 
 def check_same_run(saved: dict[str, Any], current: dict[str, Any], where: Path) -> None:
-    """Refuse to continue from a checkpoint written under another config."""
+    """Refuse to continue from a checkpoint written under another config.
+
+    The saved config is read through the current schemas first, so a setting added since
+    the checkpoint was written compares at its default: new options default to the old
+    behaviour, so the run continues as it started."""
+    try:
+        saved = config_container(typed_config(saved))
+    except ConfigError:
+        pass  # a key the schemas no longer know: it shows up as a difference below
     differing = sorted(
         key
         for key in set(saved) | set(current)

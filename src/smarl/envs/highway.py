@@ -49,7 +49,8 @@ lies in about ``[-1, 1]``:
 
 * own (6): acceleration / max_acceleration, steering / max_steering,
   x / (max_speed * episode_seconds) (progress, ~[0, 1]), (y - road centre) / (road width / 2),
-  vx / max_speed, vy / max_speed;
+  vx / max_speed, vy / max_speed; with ``observe_heading`` (off by default) also
+  heading / heading_scale;
 * every other learning vehicle, in role order (4 each): relative x / observation_range (clipped to
   [-1, 1]), relative y / road width, relative vx and vy / max_speed;
 * the ``min(n_observed_obstacles, n_obstacles)`` nearest obstacles (Euclidean distance),
@@ -112,6 +113,11 @@ class HighwayConfig(EnvConfig):
     obstacle_respawn_behind: float = 20.0  # m behind the rearmost learning vehicle -> respawn
     crash_penalty: float = -250.0  # reward of a vehicle that collided or left the road
     observation_range: float = 100.0  # m; relative x is divided by this and clipped to [-1, 1]
+    # Also observe the own heading (our option; SPEC 5.4 lists velocity, which shows the
+    # heading only through vy = v sin(heading): nearly nothing at low speed). Appended to the
+    # own features as heading / heading_scale.
+    observe_heading: bool = False
+    heading_scale: float = 0.5  # rad
     render_pixels_per_metre: float = 5.0
     render_view_behind: float = 30.0  # m behind the leader shown by render()
     render_view_ahead: float = 110.0  # m ahead of the leader shown by render()
@@ -227,7 +233,8 @@ class HighwayEnv(BatchedEnv):
         self.max_steering = math.radians(cfg.max_steering)
         self.steering_rate = math.radians(cfg.steering_rate)
         self.episode_seconds = cfg.episode_length * cfg.substeps * self.dt
-        obs_dim = self.OWN_FEATURES + self.RELATIVE_FEATURES * (
+        self.own_features = self.OWN_FEATURES + int(cfg.observe_heading)
+        obs_dim = self.own_features + self.RELATIVE_FEATURES * (
             n_agents - 1 + self.n_observed_obstacles
         )
         self.spec = EnvSpec(
@@ -416,17 +423,17 @@ class HighwayEnv(BatchedEnv):
         vx = s.speed * torch.cos(s.heading)
         vy = s.speed * torch.sin(s.heading)
         half_road = 0.5 * self.road_width
-        own = torch.stack(
-            (
-                s.acceleration / cfg.max_acceleration,
-                s.steering / self.max_steering,
-                s.x[:n_agents] / (cfg.max_speed * self.episode_seconds),
-                (s.y[:n_agents] - half_road) / half_road,
-                vx[:n_agents] / cfg.max_speed,
-                vy[:n_agents] / cfg.max_speed,
-            ),
-            dim=2,
-        )  # [A, B, 6]
+        own_features = [
+            s.acceleration / cfg.max_acceleration,
+            s.steering / self.max_steering,
+            s.x[:n_agents] / (cfg.max_speed * self.episode_seconds),
+            (s.y[:n_agents] - half_road) / half_road,
+            vx[:n_agents] / cfg.max_speed,
+            vy[:n_agents] / cfg.max_speed,
+        ]
+        if cfg.observe_heading:
+            own_features.append(s.heading[:n_agents] / cfg.heading_scale)
+        own = torch.stack(own_features, dim=2)  # [A, B, own_features]
         # Relative features of every vehicle seen from every learning vehicle: [4, A, V, B].
         dx = s.x[None] - s.x[:n_agents, None]
         dy = s.y[None] - s.y[:n_agents, None]
