@@ -5,6 +5,7 @@ import torch
 from conftest import make_algo, make_spec, random_batch
 
 from smarl.algos.maddpg import reorder_to_next_roles
+from smarl.config import ConfigError
 
 
 def linear_maddpg(spec, **kw):
@@ -140,3 +141,28 @@ def test_twin_critics_bootstrap_from_the_smaller_head():
     before = algo.critic.net[0].weight.detach().clone()
     algo.critic_update(batch)
     assert (algo.critic.net[0].weight.detach() != before).flatten(1).any(1).all()
+
+
+def test_huber_critic_loss_by_hand():
+    """Quadratic within delta of the target, linear beyond; each row's gradient bounded."""
+    spec = make_spec([0, 0], obs_dims=[2, 3], act_dims=[1, 2])
+    torch.manual_seed(0)
+    algo = linear_maddpg(spec, gamma=0.9, critic_loss="huber", huber_delta=0.5, grad_clip=0.0)
+    batch = random_batch(spec, size=16)
+    batch.reward[:4] -= 250.0  # a few rare, large rewards (crashes)
+    target = algo.critic_target(batch)
+    layer = algo.critic.net[0]
+    x = torch.cat([*batch.obs, *batch.act], 1)
+    q = torch.stack([(x @ layer.weight[i] + layer.bias[i]).squeeze(1) for i in range(2)], 1)
+    error = (q - target).detach()
+    by_hand = torch.where(error.abs() <= 0.5, 0.5 * error**2, 0.5 * (error.abs() - 0.25))
+    metrics = algo.critic_update(batch)
+    torch.testing.assert_close(metrics["critic_loss"], by_hand.mean(0))
+    # d loss / d q is the error clipped to +-delta, so the bias gradient is its mean
+    bias_grad = layer.bias.grad.flatten()
+    torch.testing.assert_close(bias_grad, error.clamp(-0.5, 0.5).mean(0))
+
+
+def test_unknown_critic_loss_is_refused():
+    with pytest.raises(ConfigError, match="valid losses are mse, huber"):
+        make_algo("maddpg", make_spec([0, 0]), critic_loss="l1")

@@ -67,6 +67,12 @@ class AlgoConfig:
     gamma: float = 0.95
     tau: float = 0.01  # Polyak rate: theta' <- tau * theta + (1 - tau) * theta'
     grad_clip: float = 0.5  # max L2 norm per agent's gradient; 0 disables clipping
+    # Critic regression loss: mse (thesis eq. 2.8) | huber (quadratic within huber_delta of
+    # the target, linear beyond). With rare large rewards (a -250 crash among steps in
+    # [-1, 0]) the squared errors of the few rare rows set the whole gradient's direction
+    # and the bulk of rows stays off its target; Huber bounds each row's pull by huber_delta.
+    critic_loss: str = "mse"
+    huber_delta: float = 1.0
     # Actor loss + actor_preact_reg * mean(pre-tanh activation^2), as in the MADDPG authors' code:
     # keeps policies out of tanh saturation, where the policy gradient vanishes and an actor
     # pushed to a bound (e.g. a firm at quantity 0) could not come back. 0 disables it.

@@ -21,6 +21,7 @@ from typing import Any
 
 import torch
 from torch import Tensor, nn
+from torch.nn import functional as F
 
 from smarl.algos.base import Algorithm, TrainContext
 from smarl.buffer import Batch
@@ -96,6 +97,11 @@ class MADDPG(Algorithm):
             raise ConfigError(
                 f"algo.target_noise ({cfg.target_noise}) and algo.target_noise_clip "
                 f"({cfg.target_noise_clip}) must be >= 0"
+            )
+        if cfg.critic_loss not in ("mse", "huber") or cfg.huber_delta <= 0:
+            raise ConfigError(
+                f"algo.critic_loss={cfg.critic_loss!r} with huber_delta={cfg.huber_delta}: "
+                "valid losses are mse, huber (with huber_delta > 0)"
             )
         if cfg.policy_delay < 1:
             raise ConfigError(f"algo.policy_delay must be >= 1, got {cfg.policy_delay}")
@@ -284,9 +290,13 @@ class MADDPG(Algorithm):
         return batch.reward + self.cfg.gamma * not_done * q_next
 
     def critic_update(self, batch: Batch) -> dict[str, Tensor]:
-        target = self.critic_target(batch)
         q = self.critic_heads(self.critic, batch.obs, self.joint_actions([batch.act] * self.n))
-        loss = (q - target.T).pow(2).mean(dim=2)  # [heads, N], one TD loss per critic
+        target = self.critic_target(batch).T.expand_as(q)  # [heads, N, B]
+        if self.cfg.critic_loss == "huber":
+            errors = F.huber_loss(q, target, reduction="none", delta=self.cfg.huber_delta)
+        else:
+            errors = (q - target).pow(2)
+        loss = errors.mean(dim=2)  # [heads, N], one TD loss per critic
         self.critic_opt.zero_grad(set_to_none=True)
         loss.sum().backward()  # members are independent: the sum gives each its own gradient
         if self.cfg.grad_clip > 0:
