@@ -103,7 +103,9 @@ def main(argv: list[str] | None = None) -> None:
     p_env.add_argument("--reference-steps", type=int, default=0)
     p_env.add_argument("--seed", type=int, default=0)
     p_env.add_argument(
-        "--threads", type=int, default=1,
+        "--threads",
+        type=int,
+        default=1,
         help="torch threads (1: fastest on a small shared CPU; the references are single-threaded)",
     )
     p_env.add_argument("overrides", nargs="*", help="Hydra overrides for the env, e.g. env.x=1")
