@@ -58,7 +58,29 @@ PREDATOR_PREY = [
     "checkpoint_interval=200",
     "progress=false",
 ]
-CASES = {"market": (MARKET, 1280), "predator_prey": (PREDATOR_PREY, 200)}
+# highway with 3-step rows: the checkpoint at 240 holds a full n-step window (the steps whose
+# rows are not yet in the buffer), with overtakes, crashes and 20-step episodes around it.
+HIGHWAY_NSTEP = [
+    "env=highway_easy",
+    "algo=smarl",
+    "n_step=3",
+    "env.episode_length=20",
+    "total_steps=480",
+    "num_envs=8",
+    "warmup_steps=160",
+    "batch_size=32",
+    "updates_per_step=0.1",
+    "eval_interval=240",
+    "eval_episodes=2",
+    "log_interval=100",
+    "checkpoint_interval=240",
+    "progress=false",
+]
+CASES = {
+    "market": (MARKET, 1280),
+    "predator_prey": (PREDATOR_PREY, 200),
+    "highway_nstep": (HIGHWAY_NSTEP, 240),
+}
 
 
 def stable(summary: dict) -> dict:

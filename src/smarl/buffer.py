@@ -3,7 +3,9 @@
 A row stores the transition of one physical agent per role at time ``t``:
 ``(o_t, a_t, r_t, o_t+1, terminated, next_role)``, ``terminated`` per role; ``next_role[k]`` is
 the role that the agent holding role ``k`` at ``t`` holds at ``t+1`` (position-based
-hierarchies only, SPEC 1).
+hierarchies only, SPEC 1). With ``store_discount`` (n-step rows, :mod:`smarl.nstep`) a row
+also keeps its bootstrap discount ``gamma^m``; then ``o_t+1`` stands for the agent's
+observation after its last step in the row, and ``next_role`` for its role there.
 Observations and actions of all roles are stored side by side in one flat row, so a write or a
 sample is one indexing operation per field, whatever the number of agents.
 """
@@ -29,6 +31,7 @@ class Batch:
     next_obs: list[Tensor]
     done: Tensor  # [b, n_roles]: 1.0 where role k does not bootstrap
     next_role: Tensor | None = None  # [b, n_roles] long
+    discount: Tensor | None = None  # [b]: gamma^m of n-step rows; None = the algo's gamma
 
     @property
     def size(self) -> int:
@@ -44,6 +47,7 @@ class ReplayBuffer:
         capacity: int,
         device: str | torch.device = "cpu",
         generator: torch.Generator | None = None,
+        store_discount: bool = False,
     ) -> None:
         if capacity < 1:
             raise ValueError(f"buffer capacity must be >= 1, got {capacity}")
@@ -63,6 +67,7 @@ class ReplayBuffer:
         self.next_role = (
             torch.zeros(capacity, n, dtype=torch.long, **kw) if spec.role_based else None
         )
+        self.discount = torch.zeros(capacity, **kw) if store_discount else None
         self.pos = 0  # next row to write
         self.size = 0
 
@@ -77,6 +82,7 @@ class ReplayBuffer:
         next_obs: list[Tensor],
         terminated: Tensor,
         next_role: Tensor | None = None,
+        discount: Tensor | None = None,
     ) -> None:
         """Append ``B`` transitions (one per env copy), wrapping around when full.
 
@@ -96,6 +102,10 @@ class ReplayBuffer:
             if next_role is None:
                 raise ValueError("a role-based env must report next_role with every step")
             self.next_role[rows] = next_role
+        if self.discount is not None:
+            if discount is None:
+                raise ValueError("this buffer stores n-step rows: add() needs their discount")
+            self.discount[rows] = discount
         self.pos = (self.pos + b) % self.capacity
         self.size = min(self.size + b, self.capacity)
 
@@ -116,6 +126,7 @@ class ReplayBuffer:
             next_obs=list(self.next_obs[idx].split(self.obs_dims, dim=1)),
             done=self.done[idx],
             next_role=None if self.next_role is None else self.next_role[idx],
+            discount=None if self.discount is None else self.discount[idx],
         )
 
     def state_dict(self) -> dict[str, Any]:
@@ -131,11 +142,13 @@ class ReplayBuffer:
         }
         if self.next_role is not None:
             state["next_role"] = self.next_role[: self.size]
+        if self.discount is not None:
+            state["discount"] = self.discount[: self.size]
         return state
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         size = int(state["size"])
-        for name in ("obs", "act", "reward", "next_obs", "done", "next_role"):
+        for name in ("obs", "act", "reward", "next_obs", "done", "next_role", "discount"):
             field = getattr(self, name)
             if field is not None:
                 field[:size] = state[name]

@@ -105,6 +105,9 @@ class Config:
     num_envs: int = 64  # copies simulated together (B)
     batch_size: int = 256
     buffer_size: int = 100_000
+    # Replay rows of n steps along each agent (smarl.nstep): critic target
+    # r_t + ... + gamma^(n-1) r_t+n-1 + gamma^n Q'; 1 = the one-step target of thesis eq. 2.8.
+    n_step: int = 1
     warmup_steps: int = 1_000  # uniform random actions and no updates before this many steps
     updates_per_step: float = 0.25  # gradient updates per environment step (fractions carry over)
     eval_interval: int = 5_000  # env steps between deterministic evaluations; 0 = only at the end

@@ -48,7 +48,8 @@ from smarl.checkpoint import (
     save_checkpoint,
 )
 from smarl.config import ConfigError
-from smarl.envs.base import BatchedEnv
+from smarl.envs.base import BatchedEnv, Step
+from smarl.nstep import NStepWindow, StepRecord
 from smarl.registry import ALGOS, ENVS, load_plugins
 from smarl.schedules import make_schedule
 
@@ -74,7 +75,14 @@ def validate(cfg: DictConfig) -> None:
         raise ConfigError(
             f"num_envs ({cfg.num_envs}) is larger than buffer_size ({cfg.buffer_size})"
         )
-    for key in ("total_steps", "num_envs", "batch_size", "eval_episodes", "keep_checkpoints"):
+    for key in (
+        "total_steps",
+        "num_envs",
+        "batch_size",
+        "eval_episodes",
+        "keep_checkpoints",
+        "n_step",
+    ):
         if cfg[key] < 1:
             raise ConfigError(f"{key} must be >= 1, got {cfg[key]}")
     if cfg.updates_per_step < 0:
@@ -255,7 +263,12 @@ class Runner:
         self.algo = make_algo(cfg, self.env)
         buffer_rng = torch.Generator(device=self.env.device)
         buffer_rng.manual_seed(int(cfg.seed) + 1)
-        self.buffer = ReplayBuffer(self.spec, int(cfg.buffer_size), cfg.device, buffer_rng)
+        n_step = int(cfg.n_step)
+        self.buffer = ReplayBuffer(
+            self.spec, int(cfg.buffer_size), cfg.device, buffer_rng, store_discount=n_step > 1
+        )
+        # n-step rows (smarl.nstep); None = each step goes to the buffer as it is
+        self.nstep = NStepWindow(n_step, float(cfg.algo.gamma)) if n_step > 1 else None
         self.warmup_rng = torch.Generator(device=self.env.device)
         self.warmup_rng.manual_seed(int(cfg.seed) + 2)
         self.env_steps = 0
@@ -291,6 +304,7 @@ class Runner:
                 "config": config_container(self.cfg),
                 "algo": self.algo.state_dict(),
                 "buffer": self.buffer.state_dict(),
+                "nstep": None if self.nstep is None else self.nstep.state_dict(),
                 "env": self.env.state_dict(),
                 "eval_env": self.eval_env.state_dict(),
                 "warmup_rng": self.warmup_rng.get_state(),
@@ -319,6 +333,8 @@ class Runner:
         check_same_run(state["config"], config_container(self.cfg), where or self.run_dir)
         self.algo.load_state_dict(state["algo"])
         self.buffer.load_state_dict(state["buffer"])
+        if self.nstep is not None:
+            self.nstep.load_state_dict(state["nstep"])
         self.env.load_state_dict(state["env"])
         self.eval_env.load_state_dict(state["eval_env"])
         self.warmup_rng.set_state(state["warmup_rng"])
@@ -396,6 +412,28 @@ class Runner:
         ]
 
     # ------------------------------------------------------------------ the loop
+    def store(self, obs: list[Tensor], actions: list[Tensor], step: Step) -> None:
+        """Put the step into the replay buffer, directly or as n-step rows (smarl.nstep)."""
+        if self.nstep is None:
+            self.buffer.add(
+                obs, actions, step.reward, step.next_obs, step.terminated, step.next_role
+            )
+            return
+        record = StepRecord(  # copies: the window keeps them for n steps
+            obs=[o.clone() for o in obs],
+            act=[a.clone() for a in actions],
+            reward=step.reward.clone(),
+            next_obs=[o.clone() for o in step.next_obs],
+            terminated=step.terminated_per_role().clone(),
+            ended=step.done.clone(),
+            next_role=None if step.next_role is None else step.next_role.clone(),
+        )
+        row = self.nstep.push(record)
+        if row is not None:
+            self.buffer.add(
+                row.obs, row.act, row.reward, row.next_obs, row.done, row.next_role, row.discount
+            )
+
     def train(self) -> dict[str, Any]:
         cfg = self.cfg
         total = int(cfg.total_steps)
@@ -428,9 +466,7 @@ class Runner:
             else:
                 actions = self.algo.act(obs, explore=True)
             step = self.env.step(actions)
-            self.buffer.add(
-                obs, actions, step.reward, step.next_obs, step.terminated, step.next_role
-            )
+            self.store(obs, actions, step)
             self.episodes.add(step.reward, step.done)
             self.obs = step.obs
             self.env_steps += batch_envs

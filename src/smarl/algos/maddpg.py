@@ -287,7 +287,9 @@ class MADDPG(Algorithm):
         if batch.next_role is not None:
             q_next = q_next.gather(1, batch.next_role)
         not_done = 1.0 - batch.done  # [B, N]: per role, e.g. only the vehicle that crashed
-        return batch.reward + self.cfg.gamma * not_done * q_next
+        # gamma, or gamma^m for n-step rows (smarl.nstep: r is then an m-step reward sum)
+        discount = self.cfg.gamma if batch.discount is None else batch.discount[:, None]
+        return batch.reward + discount * not_done * q_next
 
     def critic_update(self, batch: Batch) -> dict[str, Tensor]:
         q = self.critic_heads(self.critic, batch.obs, self.joint_actions([batch.act] * self.n))
