@@ -30,6 +30,8 @@ def test_spec_is_role_based_with_one_level_per_role() -> None:
     assert env.spec.obs_dims == (6 + 4 * 2 + 4 * 2,) * 3 and env.spec.act_dims == (2, 2, 2)
     obs = env.reset(seed=0)
     assert [o.shape for o in obs] == [(4, 22)] * 3
+    assert env.spec.reward_bounds == (-250.0, 0.0)  # speed rewards in [-1, 0], crash -250
+    assert make_env(crash_penalty=-10.0).spec.reward_bounds == (-10.0, 0.0)
 
 
 def test_overtake_swaps_roles() -> None:

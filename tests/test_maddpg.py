@@ -1,5 +1,7 @@
 """MADDPG's critic target and actor loss on tiny linear networks, checked by hand."""
 
+from dataclasses import replace
+
 import pytest
 import torch
 from conftest import make_algo, make_spec, random_batch
@@ -166,3 +168,24 @@ def test_huber_critic_loss_by_hand():
 def test_unknown_critic_loss_is_refused():
     with pytest.raises(ConfigError, match="valid losses are mse, huber"):
         make_algo("maddpg", make_spec([0, 0]), critic_loss="l1")
+
+
+def test_bound_bootstrap_clips_q_next_to_the_return_range():
+    """Rewards in [-250, 0] and gamma 0.9: every Q' is clipped into [-2500, 0]."""
+    base = make_spec([0, 0], obs_dims=[2, 3], act_dims=[1, 2])
+    spec = replace(base, reward_bounds=(-250.0, 0.0))
+    algo = linear_maddpg(spec, gamma=0.9, bound_bootstrap=True)
+    assert algo.bootstrap_bounds == pytest.approx((-2500.0, 0.0))
+    layer = algo.target_critic.net[0]
+    with torch.no_grad():
+        layer.bias[0] += 1e4  # role 0's target critic extrapolates far above any return
+        layer.bias[1] -= 1e5  # role 1's far below
+    batch = random_batch(spec, size=5)
+    y = algo.critic_target(batch)
+    not_done = 1 - batch.done
+    torch.testing.assert_close(y[:, 0], batch.reward[:, 0] + 0.9 * not_done[:, 0] * 0.0)
+    torch.testing.assert_close(y[:, 1], batch.reward[:, 1] - 0.9 * not_done[:, 1] * 2500.0)
+    with pytest.raises(ConfigError, match="declares its reward bounds"):
+        linear_maddpg(base, bound_bootstrap=True)
+    with pytest.raises(ConfigError, match="needs gamma < 1"):
+        linear_maddpg(spec, bound_bootstrap=True, gamma=1.0)

@@ -67,6 +67,13 @@ class AlgoConfig:
     gamma: float = 0.95
     tau: float = 0.01  # Polyak rate: theta' <- tau * theta + (1 - tau) * theta'
     grad_clip: float = 0.5  # max L2 norm per agent's gradient; 0 disables clipping
+    # Clip the bootstrap value Q'(x', a') to the range a discounted return can have, from the
+    # env's reward bounds (EnvSpec.reward_bounds, e.g. the highway's rewards <= 0 give
+    # Q' <= 0): [min(r_lo, 0), max(r_hi, 0)] / (1 - gamma). A critic extrapolating far outside
+    # it (next states that never occur as inputs, such as the last state of an episode another
+    # agent ended) cannot feed that value back into its targets (cf. the target clipping of
+    # the HER code, Andrychowicz et al. 2017).
+    bound_bootstrap: bool = False
     # Critic regression loss: mse (thesis eq. 2.8) | huber (quadratic within huber_delta of
     # the target, linear beyond). With rare large rewards (a -250 crash among steps in
     # [-1, 0]) the squared errors of the few rare rows set the whole gradient's direction

@@ -103,6 +103,7 @@ class MADDPG(Algorithm):
                 f"algo.critic_loss={cfg.critic_loss!r} with huber_delta={cfg.huber_delta}: "
                 "valid losses are mse, huber (with huber_delta > 0)"
             )
+        self.bootstrap_bounds = self.make_bootstrap_bounds()
         if cfg.policy_delay < 1:
             raise ConfigError(f"algo.policy_delay must be >= 1, got {cfg.policy_delay}")
         # target policy smoothing noise (algo.target_noise), its own stream so that turning it
@@ -156,6 +157,21 @@ class MADDPG(Algorithm):
         raise ConfigError(
             f"algo.exploration={cfg.exploration!r} is not supported; valid: gaussian, param_noise"
         )
+
+    def make_bootstrap_bounds(self) -> tuple[float, float] | None:
+        """``algo.bound_bootstrap``: the range of a discounted return, from the env's rewards."""
+        if not self.cfg.bound_bootstrap:
+            return None
+        if self.spec.reward_bounds is None:
+            raise ConfigError(
+                "algo.bound_bootstrap=true needs an env that declares its reward bounds "
+                "(EnvSpec.reward_bounds); this one does not"
+            )
+        if not 0.0 <= self.cfg.gamma < 1.0:
+            raise ConfigError(f"algo.bound_bootstrap=true needs gamma < 1, got {self.cfg.gamma}")
+        low, high = self.spec.reward_bounds
+        horizon = 1.0 / (1.0 - self.cfg.gamma)
+        return min(low, 0.0) * horizon, max(high, 0.0) * horizon
 
     # ------------------------------------------------------------------ acting
     @torch.no_grad()
@@ -284,6 +300,8 @@ class MADDPG(Algorithm):
         joint = self.adversarial_joint(self.target_critic, next_obs, joint)  # M3DDPG eq. 2.10
         # [B, N]; with twin critics the smaller of the two (clipped double-Q)
         q_next = self.critic_heads(self.target_critic, next_obs, joint).amin(dim=0).T
+        if self.bootstrap_bounds is not None:
+            q_next = q_next.clamp(*self.bootstrap_bounds)
         if batch.next_role is not None:
             q_next = q_next.gather(1, batch.next_role)
         not_done = 1.0 - batch.done  # [B, N]: per role, e.g. only the vehicle that crashed

@@ -54,6 +54,8 @@ class EnvSpec:
         role_based: ``True`` if agents change roles during an episode (position-based hierarchy);
             then all roles must have equal observation and action sizes.
         names: readable name per role, used in logs (``leader``, ``follower_1``, ...).
+        reward_bounds: ``(lowest, highest)`` reward any role can get in one step, if the env
+            knows them (``algo.bound_bootstrap`` derives value bounds from them); None = unknown.
     """
 
     obs_dims: tuple[int, ...]
@@ -63,6 +65,7 @@ class EnvSpec:
     teams: tuple[int, ...] = ()
     role_based: bool = False
     names: tuple[str, ...] = ()
+    reward_bounds: tuple[float, float] | None = None
 
     def __post_init__(self) -> None:
         n = len(self.obs_dims)

@@ -244,6 +244,8 @@ class HighwayEnv(BatchedEnv):
             episode_length=cfg.episode_length,
             role_based=True,
             names=("leader",) + tuple(f"follower_{k}" for k in range(1, n_agents)),
+            # speed rewards in [-1, 0], a crash gives crash_penalty instead
+            reward_bounds=(min(-1.0, cfg.crash_penalty), max(0.0, cfg.crash_penalty)),
         )
         b, dev = num_envs, self.device
         self._sim = HighwayState(  # vehicle-major: what the simulation computes on
