@@ -161,8 +161,8 @@ def test_generator_is_seeded_from_the_run_seed_and_saved():
 def test_bad_settings_fail_clearly(key, value, message):
     with pytest.raises(ConfigError, match=message):
         make_algo("maddpg", make_spec([0, 0]), exploration="param_noise", **{key: value})
-    with pytest.raises(ConfigError, match="valid: gaussian, param_noise"):
-        make_algo("maddpg", make_spec([0, 0]), exploration="ou")
+    with pytest.raises(ConfigError, match="valid: gaussian, ou, param_noise"):
+        make_algo("maddpg", make_spec([0, 0]), exploration="boltzmann")
 
 
 def test_param_noise_trains_end_to_end_on_the_market(compose, tmp_path):

@@ -84,10 +84,12 @@ class AlgoConfig:
     # keeps policies out of tanh saturation, where the policy gradient vanishes and an actor
     # pushed to a bound (e.g. a firm at quantity 0) could not come back. 0 disables it.
     actor_preact_reg: float = 1e-3
-    exploration: str = "gaussian"  # gaussian (action noise) | param_noise (smarl.exploration)
+    # gaussian (action noise) | ou (correlated action noise) | param_noise (smarl.exploration)
+    exploration: str = "gaussian"
     noise_std: float = 0.3  # Gaussian action noise at the start of training
     noise_std_final: float = 0.1  # ... annealed linearly to this value
     noise_anneal: float = 0.5  # ... over this fraction of total_steps
+    ou_theta: float = 0.15  # exploration=ou: mean reversion per step (correlation ~1/theta steps)
     # exploration=param_noise: adaptive parameter noise (thesis sec. 5.2; Plappert et al. 2018)
     param_noise_std: float = 0.2  # initial sigma of the weight noise (the thesis's 0.2)
     param_noise_target: float = 0.2  # target RMS action distance, perturbed vs unperturbed policy

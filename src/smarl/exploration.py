@@ -1,9 +1,10 @@
 """Exploration for the deterministic actors (SPEC 2, 6).
 
-Two strategies, selected by ``algo.exploration``:
+Three strategies, selected by ``algo.exploration``:
 
 * ``gaussian`` (:class:`GaussianActionNoise`): ``a + N(0, sigma_t^2)`` on the action, ``sigma_t``
   annealed linearly.
+* ``ou`` (:class:`OrnsteinUhlenbeckNoise`): temporally correlated action noise, same annealing;
 * ``param_noise`` (:class:`AdaptiveParameterNoise`): adaptive parameter-space noise (thesis
   sec. 5.2, "adaptive parameter noise (sigma 0.2)"; Plappert et al. 2018, "Parameter Space
   Noise for Exploration", sec. 3): the actor acts with perturbed weights ``theta + sigma xi``,
@@ -82,6 +83,51 @@ class GaussianActionNoise(Exploration):
     def load_state_dict(self, state: dict[str, Any]) -> None:
         self.generator.set_state(state["generator"])
         self.env_steps = int(state["env_steps"])
+
+
+class OrnsteinUhlenbeckNoise(GaussianActionNoise):
+    """Temporally correlated action noise (the original DDPG's, Lillicrap et al. 2016):
+    ``x <- (1 - theta) x + sigma_t N(0, I)`` per role and env copy, ``a + x`` clipped to [-1, 1].
+
+    Where actions are rates (the highway's acceleration and steering, SPEC 5.4), independent
+    per-step noise averages out before it moves the integrated state; a correlated excursion
+    lasts about ``1 / theta`` steps (stationary std ``sigma / sqrt(2 theta - theta^2)``), long
+    enough to, e.g., take a car that brakes fully back to a positive acceleration.
+    ``sigma_t`` is annealed as in :class:`GaussianActionNoise`.
+    """
+
+    def __init__(
+        self,
+        std: float,
+        std_final: float,
+        anneal_steps: int,
+        theta: float,
+        generator: torch.Generator,
+    ) -> None:
+        super().__init__(std, std_final, anneal_steps, generator)
+        if not 0.0 < theta <= 1.0:
+            raise ValueError(f"ou_theta must be in (0, 1], got {theta}")
+        self.theta = float(theta)
+        self.states: dict[int, Tensor] = {}  # role -> [B, act_dim], created on first use
+
+    def action(self, role: int, actor: nn.Module, policy_input: Tensor) -> Tensor:
+        action = actor(policy_input)
+        state = self.states.get(role)
+        if state is None or state.shape != action.shape:
+            state = torch.zeros_like(action)
+        noise = torch.randn(
+            action.shape, device=action.device, dtype=action.dtype, generator=self.generator
+        )
+        state = state.mul(1.0 - self.theta).add_(noise, alpha=self.sigma)
+        self.states[role] = state
+        return (action + state).clamp(-1.0, 1.0)
+
+    def state_dict(self) -> dict[str, Any]:
+        return {**super().state_dict(), "states": dict(self.states)}
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        super().load_state_dict(state)
+        self.states = {int(k): v for k, v in state.get("states", {}).items()}
 
 
 def action_distance(perturbed: Tensor, clean: Tensor) -> Tensor:

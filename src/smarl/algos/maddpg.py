@@ -26,7 +26,12 @@ from torch.nn import functional as F
 from smarl.algos.base import Algorithm, TrainContext
 from smarl.buffer import Batch
 from smarl.config import AlgoConfig, ConfigError
-from smarl.exploration import AdaptiveParameterNoise, Exploration, GaussianActionNoise
+from smarl.exploration import (
+    AdaptiveParameterNoise,
+    Exploration,
+    GaussianActionNoise,
+    OrnsteinUhlenbeckNoise,
+)
 from smarl.hierarchy import Hierarchy
 from smarl.nets import Actor, CriticEnsemble, polyak_update_
 from smarl.normalization import ObservationNormalizer
@@ -141,6 +146,17 @@ class MADDPG(Algorithm):
                 int(cfg.noise_anneal * self.ctx.total_steps),
                 generator,
             )
+        if cfg.exploration == "ou":
+            try:
+                return OrnsteinUhlenbeckNoise(
+                    cfg.noise_std,
+                    cfg.noise_std_final,
+                    int(cfg.noise_anneal * self.ctx.total_steps),
+                    cfg.ou_theta,
+                    generator,
+                )
+            except ValueError as err:
+                raise ConfigError(f"algo.{err}") from None
         if cfg.exploration == "param_noise":
             try:
                 return AdaptiveParameterNoise(
@@ -155,7 +171,8 @@ class MADDPG(Algorithm):
             except ValueError as err:
                 raise ConfigError(f"algo.param_noise_*: {err}") from None
         raise ConfigError(
-            f"algo.exploration={cfg.exploration!r} is not supported; valid: gaussian, param_noise"
+            f"algo.exploration={cfg.exploration!r} is not supported; valid: gaussian, ou, "
+            "param_noise"
         )
 
     def make_bootstrap_bounds(self) -> tuple[float, float] | None:
