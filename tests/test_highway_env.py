@@ -242,3 +242,20 @@ def test_descending_ranks_match_a_stable_sort() -> None:
     assert torch.equal(
         ranks, torch.empty_like(order).scatter_(0, order, torch.arange(5)[:, None].expand(5, 300))
     )
+
+
+def test_evaluation_info_counts_the_first_episode_of_each_copy() -> None:
+    """Copy 0 leaves the road at once and restarts; copy 1 drives to the time limit. Only
+    first episodes count, so the restarted copy's later episodes do not inflate the rate."""
+    env = make_env(2, n_agents=1, n_obstacles=0, n_observed_obstacles=0, episode_length=20)
+    env.reset(seed=0)
+    env.set_state(
+        y=torch.tensor([[0.7], [3.75]]),
+        heading=torch.tensor([[-0.5], [0.0]]),
+        speed=torch.tensor([[10.0], [10.0]]),
+    )
+    crash_then_restart = torch.tensor([[0.0, -1.0], [0.0, 0.0]])  # copy 0 keeps steering off
+    for _ in range(20):
+        env.step([crash_then_restart])
+    info = env.evaluation_info()
+    assert info["episodes"] == 2 and info["crash_rate"] == 0.5

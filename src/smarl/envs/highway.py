@@ -537,15 +537,22 @@ class HighwayEnv(BatchedEnv):
         zero = torch.zeros((), device=self.device)
         self._episodes, self._crashes = zero.clone(), zero.clone()
         self._speed_sum, self._speed_samples = zero.clone(), zero.clone()
+        # Only each copy's first episode counts: an evaluation steps every copy until the
+        # slowest finishes, and counting the episodes restarted meanwhile would over-weight
+        # short (crashed) episodes.
+        self._first_episode = torch.ones(self.num_envs, dtype=torch.bool, device=self.device)
 
     def _count(self, done: Tensor, terminated: Tensor, forward_speed: Tensor) -> None:
-        self._episodes += done.sum()
-        self._crashes += terminated.sum()
-        self._speed_sum += forward_speed.sum()
-        self._speed_samples += forward_speed.numel()
+        first = self._first_episode
+        self._episodes += (done & first).sum()
+        self._crashes += (terminated & first).sum()
+        self._speed_sum += (forward_speed * first).sum()
+        self._speed_samples += first.sum() * forward_speed.shape[0]
+        first &= ~done
 
     def evaluation_info(self) -> dict[str, Any]:
-        """Crash rate of the episodes ended and mean forward speed since the last reset()."""
+        """Crash rate and mean forward speed [m/s] of every copy's first episode since the
+        last reset() (what the runner's greedy evaluation plays)."""
         episodes = float(self._episodes)
         return {
             "episodes": int(episodes),
