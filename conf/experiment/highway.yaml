@@ -1,43 +1,60 @@
 # @package _global_
 # Highway training (SPEC 5.4, 6; thesis 5.1.2, Table 5.1), sized for a 2-core CPU:
-#   smarl-run +experiment=highway algo=smarl env=highway_easy schedule=linear   # README curve
-#   smarl-run +experiment=highway algo=maddpg                 # the baseline, on highway_easy
-# Measured choices (README "Highway" has the runs behind them); command-line keys win.
+#   smarl-run +experiment=highway algo=smarl schedule=linear                  # README curve
+#   smarl-run +experiment=highway algo=maddpg                                 # the baseline
+# Every departure from the thesis's settings below was measured (README "Highway", items
+# 1-6 there); command-line keys win.
 defaults:
   - override /env: highway_easy
   - override /schedule: linear
 
-total_steps: 80000        # ~13 min here (shared 2-core machine, ~60 updates/s)
-num_envs: 16              # 16 copies: 240-step episodes, so a few hundred episodes in a run
+total_steps: 150000       # ~20 min here (2 runs side by side on the 2-core machine)
+num_envs: 16              # 16 copies: 240-step episodes, so several hundred episodes in a run
 batch_size: 256
-buffer_size: 200000       # holds the whole run
+buffer_size: 300000       # holds the whole run
 warmup_steps: 5000        # random actions first: crashes and off-road episodes to learn from
-updates_per_step: 0.5     # cheap 2 x 128 updates: twice the previous replay ratio
+updates_per_step: 0.5     # cheap 2 x 128 updates: 75k of them
+# Replay rows of 5 steps along each vehicle (smarl/nstep.py): the speed rewards of 5 steps
+# in one target, and a critic's bias re-enters its targets discounted by gamma^5 (item 3).
+n_step: 5
 eval_interval: 5000
 eval_episodes: 64         # 64 greedy episodes: with 16, one crash more or less moved the mean by 15
 log_interval: 2000
-checkpoint_interval: 10000  # keeps every 10k policy for smarl-eval (crash rate, speed per stage)
-keep_checkpoints: 10
+checkpoint_interval: 10000  # keeps every 10k policy for smarl-eval / smarl-diagnose
+keep_checkpoints: 15
+
+env:
+  # The own heading in the observation (our option; SPEC 5.4's velocity shows it only as
+  # vy = v sin(heading), nearly nothing at low speed, where lane keeping starts).
+  observe_heading: true
 
 algo:
   # 2 x 128 instead of the thesis's 4 x 256: ~5x cheaper updates on this CPU (the thesis's
-  # 4 x 256 gave 5-10 updates/s here), so a 13-minute run gets 37k updates instead of ~7k.
+  # 4 x 256 gave 5-10 updates/s here).
   actor_hidden: [128, 128]
   critic_hidden: [128, 128]
   activation: relu          # thesis
   actor_lr: 1.0e-4          # thesis
   critic_lr: 1.0e-3         # thesis
-  # gamma 0.9 (thesis 0.99): the critics overestimate (their mean Q went above 0, although
-  # every reward is <= 0, at gamma 0.99 and 0.95 with actor lr 3e-4, 1e-4 and 3e-5; with the
-  # actor frozen Q converged to the right -180). A bias amplified by 1 / (1 - gamma) = 10 instead
-  # of 20-100 kept Q within a few units of its true range; 10 steps = 2.5 s still covers
-  # braking from 20 to 7 m/s (2.6 s at 5 m/s^2) and a lane change, and a crash (-250) still
-  # dominates any 10-step speed reward (>= -10).
-  gamma: 0.9
-  tau: 0.005                # slower targets than the thesis's 0.01, for the same reason
+  lr_final: 0.2             # both decay linearly to 0.2x: calmer policies at the end
+  # gamma 0.997 (thesis 0.99). Rewards are <= 0 and a crash (-250) ends the episode, so in the
+  # discounted objective standing still is worth -1/(1-gamma) and driving safely at v m/s
+  # -(1 - v/20)/(1-gamma). At 0.99 standing still (-100) beats the crash risk of learning to
+  # drive and every run stopped for good (item 5); at 0.999 crashing (-250) beats driving
+  # safely below 15 m/s and the runs learnt to crash (item 6). At 0.997: stop -333 < crash
+  # -250 < safe driving at 10 m/s (-167).
+  gamma: 0.997
+  tau: 0.01                 # thesis
+  # TD3's target policy smoothing against actors exploiting narrow critic peaks; one critic
+  # per role (clipped double-Q's minimum was a bias amplified to -90 here, item 2).
+  target_noise: 0.2
+  twin_critics: false
+  # Q' clipped to the range the rewards allow (<= 0): a follower critic extrapolated to
+  # +25,000 on states it never trains on, and the leader bootstrapped from it (item 4).
+  bound_bootstrap: true
   # Gaussian action noise 0.15 -> 0.02 over the first half. Steering is a rate (SPEC 5.4), so
-  # action noise random-walks the steering angle: 0.3 (the previous setting) is 2.25 deg of
-  # steering per step and drives off the road within seconds.
+  # action noise random-walks the steering angle: 0.3 is 2.25 deg of steering per step and
+  # drives off the road within seconds.
   exploration: gaussian
   noise_std: 0.15
   noise_std_final: 0.02
