@@ -3,17 +3,17 @@
 #   smarl-run +experiment=highway algo=smarl schedule=linear                  # README curve
 #   smarl-run +experiment=highway algo=maddpg                                 # the baseline
 # Every departure from the thesis's settings below was measured (README "Highway", items
-# 1-6 there); command-line keys win.
+# 1-7 there); command-line keys win.
 defaults:
   - override /env: highway_easy
   - override /schedule: linear
 
-total_steps: 150000       # ~20 min here (2 runs side by side on the 2-core machine)
+total_steps: 100000       # ~12 min here (2 runs side by side on the 2-core machine)
 num_envs: 16              # 16 copies: 240-step episodes, so several hundred episodes in a run
 batch_size: 256
-buffer_size: 300000       # holds the whole run
+buffer_size: 200000       # holds the whole run
 warmup_steps: 5000        # random actions first: crashes and off-road episodes to learn from
-updates_per_step: 0.5     # cheap 2 x 128 updates: 75k of them
+updates_per_step: 0.5     # cheap 2 x 128 updates: 47.5k of them
 # Replay rows of 5 steps along each vehicle (smarl/nstep.py): the speed rewards of 5 steps
 # in one target, and a critic's bias re-enters its targets discounted by gamma^5 (item 3).
 n_step: 5
@@ -36,14 +36,12 @@ algo:
   activation: relu          # thesis
   actor_lr: 1.0e-4          # thesis
   critic_lr: 1.0e-3         # thesis
-  lr_final: 0.2             # both decay linearly to 0.2x: calmer policies at the end
-  # gamma 0.997 (thesis 0.99). Rewards are <= 0 and a crash (-250) ends the episode, so in the
-  # discounted objective standing still is worth -1/(1-gamma) and driving safely at v m/s
-  # -(1 - v/20)/(1-gamma). At 0.99 standing still (-100) beats the crash risk of learning to
-  # drive and every run stopped for good (item 5); at 0.999 crashing (-250) beats driving
-  # safely below 15 m/s and the runs learnt to crash (item 6). At 0.997: stop -333 < crash
-  # -250 < safe driving at 10 m/s (-167).
-  gamma: 0.997
+  # gamma 0.99 (thesis). Rewards are <= 0 and a crash (-250) ends the episode, so in the
+  # discounted objective standing still is worth -1/(1-gamma), a crash -250 and driving
+  # safely at v m/s -(1 - v/20)/(1-gamma). At 0.99 every run so far learnt to stand still
+  # (item 5); 0.997 and 0.999 left that plateau and learnt to crash on purpose instead
+  # (items 6, 7): open, see README "Highway".
+  gamma: 0.99
   tau: 0.01                 # thesis
   # TD3's target policy smoothing against actors exploiting narrow critic peaks; one critic
   # per role (clipped double-Q's minimum was a bias amplified to -90 here, item 2).
