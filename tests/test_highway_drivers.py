@@ -37,3 +37,24 @@ def test_unknown_driver_lists_the_valid_ones():
     env = HighwayEnv(HighwayConfig(), num_envs=2)
     with pytest.raises(ValueError, match="valid: zero, follow, overtake"):
         evaluate(env, "reckless")
+
+
+def test_evaluation_reports_the_mean_episode_length():
+    """The runner's evaluation counts each copy's steps up to its episode's end: a policy that
+    drives straight off the road ends at once, one that keeps its lane runs the time limit."""
+    from conftest import make_algo
+
+    from smarl.runner import evaluate
+
+    cfg = HighwayConfig(n_obstacles=0, n_observed_obstacles=0, episode_length=30)
+    env = HighwayEnv(cfg, num_envs=8)
+    algo = make_algo("maddpg", env.spec)
+
+    def constant(steering: float):
+        return lambda obs, explore: [torch.tensor([[0.0, steering]]).expand(8, 2)] * 2
+
+    algo.act = constant(0.0)  # straight ahead, never leaves the road in 30 steps
+    assert evaluate(algo, env, seed=0)["episode_length_mean"] == 30.0
+    algo.act = constant(1.0)  # full steering rate: off the road within a few seconds
+    short = evaluate(algo, env, seed=0)["episode_length_mean"]
+    assert 1.0 <= short < 30.0

@@ -129,11 +129,13 @@ def evaluate(
     n = env.spec.n_roles
     returns = torch.zeros(env.num_envs, n, device=env.device)
     active = torch.ones(env.num_envs, dtype=torch.bool, device=env.device)
+    length = torch.zeros(env.num_envs, device=env.device)  # steps of each copy's episode
     if frames is not None:
         frames.append(env.render(0))
     for _ in range(env.spec.episode_length):
         step = env.step(algo.act(obs, explore=False))
         returns += step.reward * active.unsqueeze(1)
+        length += active
         active &= ~step.done
         obs = step.obs
         if frames is not None and bool(active[0]):
@@ -144,6 +146,8 @@ def evaluate(
     return {
         "return_mean": [float(x) for x in returns.mean(dim=0)],
         "return_std": [float(x) for x in std],
+        # short episodes flag policies that end episodes early (a crash ends the highway's)
+        "episode_length_mean": float(length.mean()),
         "info": env.evaluation_info(),
     }
 
@@ -375,6 +379,11 @@ class Runner:
             if not math.isnan(value):
                 writer.add_scalar(f"{tag}/{name}", value, self.env_steps)
 
+    def log_eval(self, writer: SummaryWriter, result: dict[str, Any]) -> None:
+        """An evaluation's return per role and mean episode length in TensorBoard."""
+        self.log_per_role(writer, "eval/return", result["return_mean"])
+        writer.add_scalar("eval/episode_length", result["episode_length_mean"], self.env_steps)
+
     def write_log(self, writer: SummaryWriter) -> str | None:
         """Training returns and the means of the diagnostics since the last write."""
         recent = self.episodes.recent_mean()
@@ -495,8 +504,7 @@ class Runner:
                     bar.set_postfix_str(postfix)
                 self.next_log += int(cfg.log_interval)
             if self.next_eval is not None and self.next_eval <= self.env_steps < total:
-                result = evaluate(self.algo, self.eval_env, eval_seed)
-                self.log_per_role(writer, "eval/return", result["return_mean"])
+                self.log_eval(writer, evaluate(self.algo, self.eval_env, eval_seed))
                 self.next_eval += int(cfg.eval_interval)
             if self.next_ckpt is not None and self.next_ckpt <= self.env_steps < total:
                 self.next_ckpt += int(cfg.checkpoint_interval)
@@ -507,7 +515,7 @@ class Runner:
             if self.env_steps > self.last_log_step or self.metrics.values:
                 self.write_log(writer)  # the last, partial window
             self.final_eval = evaluate(self.algo, self.eval_env, eval_seed)
-            self.log_per_role(writer, "eval/return", self.final_eval["return_mean"])
+            self.log_eval(writer, self.final_eval)
             self.elapsed_s += time.perf_counter() - start
             self.save_checkpoint(writer)
         else:
