@@ -152,6 +152,7 @@ def main(argv: Sequence[str] | None = None) -> None:
     pairs = zip(result["return_mean"], result["return_std"], strict=True)
     for name, (mean, std) in zip(result["roles"], pairs, strict=True):
         print(f"  return {name}: {mean:.6g} ± {std:.3g}")
+    print(f"  episode length: {result['episode_length_mean']:.4g} steps (mean)")
     for key, value in result["info"].items():
         print(f"  {key}: {value}")
     if "gif_frames" in result:
