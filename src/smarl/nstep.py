@@ -82,9 +82,8 @@ class NStepWindow:
         alive = torch.ones(b, dtype=torch.bool, device=device)  # episode not ended before j
         weight = torch.ones(b, device=device)  # gamma^j
         reward = torch.zeros_like(first.reward)
-        next_obs = [o.clone() for o in first.next_obs]
-        done = first.terminated.clone()
-        next_role = None if first.next_role is None else first.next_role.clone()
+        # the first step's values; torch.where below makes new tensors, nothing is written
+        next_obs, done, next_role = list(first.next_obs), first.terminated, first.next_role
         discount = torch.full((b,), self.gamma, device=device)
         for record in self.window:
             live = alive[:, None]

@@ -95,22 +95,9 @@ class MADDPG(Algorithm):
         self.base_lrs = [
             group["lr"] for group in [*self.actor_opt.param_groups, *self.critic_opt.param_groups]
         ]
-        if not 0.0 < cfg.lr_final <= 1.0:
-            raise ConfigError(f"algo.lr_final must be in (0, 1], got {cfg.lr_final}")
+        self.check_update_settings()
         self.exploration = self.make_exploration()
-        if cfg.target_noise < 0 or cfg.target_noise_clip < 0:
-            raise ConfigError(
-                f"algo.target_noise ({cfg.target_noise}) and algo.target_noise_clip "
-                f"({cfg.target_noise_clip}) must be >= 0"
-            )
-        if cfg.critic_loss not in ("mse", "huber") or cfg.huber_delta <= 0:
-            raise ConfigError(
-                f"algo.critic_loss={cfg.critic_loss!r} with huber_delta={cfg.huber_delta}: "
-                "valid losses are mse, huber (with huber_delta > 0)"
-            )
         self.bootstrap_bounds = self.make_bootstrap_bounds()
-        if cfg.policy_delay < 1:
-            raise ConfigError(f"algo.policy_delay must be >= 1, got {cfg.policy_delay}")
         # target policy smoothing noise (algo.target_noise), its own stream so that turning it
         # on does not change the exploration noise
         self.target_noise_rng = torch.Generator(device=self.device)
@@ -174,6 +161,24 @@ class MADDPG(Algorithm):
             f"algo.exploration={cfg.exploration!r} is not supported; valid: gaussian, ou, "
             "param_noise"
         )
+
+    def check_update_settings(self) -> None:
+        """One clear error for an invalid update setting (learning rates, TD3, critic loss)."""
+        cfg = self.cfg
+        if not 0.0 < cfg.lr_final <= 1.0:
+            raise ConfigError(f"algo.lr_final must be in (0, 1], got {cfg.lr_final}")
+        if cfg.target_noise < 0 or cfg.target_noise_clip < 0:
+            raise ConfigError(
+                f"algo.target_noise ({cfg.target_noise}) and algo.target_noise_clip "
+                f"({cfg.target_noise_clip}) must be >= 0"
+            )
+        if cfg.policy_delay < 1:
+            raise ConfigError(f"algo.policy_delay must be >= 1, got {cfg.policy_delay}")
+        if cfg.critic_loss not in ("mse", "huber") or cfg.huber_delta <= 0:
+            raise ConfigError(
+                f"algo.critic_loss={cfg.critic_loss!r} with huber_delta={cfg.huber_delta}: "
+                "valid losses are mse, huber (with huber_delta > 0)"
+            )
 
     def make_bootstrap_bounds(self) -> tuple[float, float] | None:
         """``algo.bound_bootstrap``: the range of a discounted return, from the env's rewards."""
