@@ -13,7 +13,8 @@ total_steps: 20000        # environment steps, counting every copy
 num_envs: 64              # copies simulated together
 batch_size: 256
 buffer_size: 100000
-warmup_steps: 1000        # random actions, no updates
+warmup_steps: 1000        # no updates before this; acting as warmup_actions says
+warmup_actions: uniform   # uniform random actions | policy: the untrained policies with their noise
 updates_per_step: 0.25    # gradient updates per environment step
 eval_interval: 5000       # 0 = only at the end
 eval_episodes: 16

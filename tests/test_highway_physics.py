@@ -55,6 +55,43 @@ def test_actions_are_rates_with_clipping() -> None:
     assert env.state.steering.item() == pytest.approx(math.radians(30.0))
 
 
+def test_direct_actions_set_acceleration_and_steering_for_the_whole_step() -> None:
+    env = make_env(action_mode="direct")
+    env.set_state(x=0.0, y=3.75, heading=0.0, speed=10.0, acceleration=-3.0, steering=0.1)
+    env.step([torch.tensor([[0.4, 0.0]])])
+    s = env.state
+    # a = 0.4 * 5 m/s^2 from the first substep on, whatever the state held before
+    assert s.acceleration.item() == pytest.approx(2.0) and s.steering.item() == 0.0
+    assert s.speed.item() == pytest.approx(10.0 + 2.0 * STEP_SECONDS, abs=1e-5)
+    assert s.x.item() == pytest.approx(10.0 * STEP_SECONDS + STEP_SECONDS**2, abs=1e-5)
+    assert s.y.item() == pytest.approx(3.75, abs=1e-6)
+    env.step([torch.tensor([[-1.0, -0.5]])])
+    assert s.acceleration.item() == pytest.approx(-5.0)
+    assert s.steering.item() == pytest.approx(-math.radians(15.0))
+
+
+def test_direct_steering_follows_the_bicycle_models_circle() -> None:
+    """Direct mode holds the steering angle a1 * 30 deg: the same closed-form circle."""
+    delta, speed, steps, y0 = math.radians(0.5 * 30.0), 8.0, 6, 15.0
+    env = make_env(n_lanes=12, action_mode="direct")
+    env.set_state(x=0.0, y=y0, heading=0.0, speed=speed, acceleration=0.0, steering=0.0)
+    drive(env, steps, steer=0.5)
+    beta = math.atan(0.5 * math.tan(delta))  # l_r / wheelbase = 1/2
+    omega, t = speed * math.sin(beta) / 2.0, steps * STEP_SECONDS
+    assert env.state.heading.item() == pytest.approx(omega * t, abs=1e-5)
+    assert env.state.x.item() == pytest.approx(
+        speed / omega * (math.sin(omega * t + beta) - math.sin(beta)), abs=3e-5
+    )
+    assert env.state.y.item() == pytest.approx(
+        y0 + speed / omega * (math.cos(beta) - math.cos(omega * t + beta)), abs=3e-5
+    )
+
+
+def test_unknown_action_mode_lists_the_valid_ones() -> None:
+    with pytest.raises(ValueError, match="action_mode must be one of rate, direct, got 'torque'"):
+        make_env(action_mode="torque")
+
+
 @pytest.mark.parametrize(
     ("start_speed", "acceleration", "expected"), [(19.9, 5.0, 20.0), (0.1, -5.0, 0.0)]
 )

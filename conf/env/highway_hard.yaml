@@ -10,3 +10,4 @@ n_obstacles: 3            # obstacle vehicles, not trained
 n_observed_obstacles: 3   # nearest obstacles in each observation
 obstacle_offset: 0.65     # m, uniform in [-0.65, 0.65]: the most that keeps a 1.2 m wide car in a 2.5 m lane
 crash_penalty: -250.0     # reward of a vehicle that collides or leaves the road (author's code)
+action_mode: rate         # actions change acceleration/steering (author code); "direct" sets them

@@ -90,6 +90,10 @@ class AlgoConfig:
     noise_std_final: float = 0.1  # ... annealed linearly to this value
     noise_anneal: float = 0.5  # ... over this fraction of total_steps
     ou_theta: float = 0.15  # exploration=ou: mean reversion per step (correlation ~1/theta steps)
+    # Per action dimension factor on the action noise (gaussian, ou) and on the target
+    # smoothing noise and its clip (e.g. [1.0, 0.1]: a tenth of the noise on the highway's
+    # steering, where noise drives cars off the road before anything is learnt). null = 1.
+    noise_scale: list[float] | None = None
     # exploration=param_noise: adaptive parameter noise (thesis sec. 5.2; Plappert et al. 2018)
     param_noise_std: float = 0.2  # initial sigma of the weight noise (the thesis's 0.2)
     param_noise_target: float = 0.2  # target RMS action distance, perturbed vs unperturbed policy
@@ -117,7 +121,11 @@ class Config:
     # Replay rows of n steps along each agent (smarl.nstep): critic target
     # r_t + ... + gamma^(n-1) r_t+n-1 + gamma^n Q'; 1 = the one-step target of thesis eq. 2.8.
     n_step: int = 1
-    warmup_steps: int = 1_000  # uniform random actions and no updates before this many steps
+    warmup_steps: int = 1_000  # no updates before this many steps, acting as warmup_actions says
+    # uniform: uniform random actions in [-1, 1] | policy: the (untrained) policies with their
+    # exploration noise. Where uniform actions crash at once (the highway's steering), policy
+    # warm-up fills the buffer with the states the policies will see.
+    warmup_actions: str = "uniform"
     updates_per_step: float = 0.25  # gradient updates per environment step (fractions carry over)
     eval_interval: int = 5_000  # env steps between deterministic evaluations; 0 = only at the end
     eval_episodes: int = 16

@@ -56,11 +56,17 @@ class GaussianActionNoise(Exploration):
     ``std_final`` over ``anneal_steps`` environment steps, then stays there."""
 
     def __init__(
-        self, std: float, std_final: float, anneal_steps: int, generator: torch.Generator
+        self,
+        std: float,
+        std_final: float,
+        anneal_steps: int,
+        generator: torch.Generator,
+        scale: Tensor | None = None,
     ) -> None:
         self.std, self.std_final = float(std), float(std_final)
         self.anneal_steps = max(int(anneal_steps), 1)
         self.generator = generator
+        self.scale = scale  # [act_dim] factor per action dimension (algo.noise_scale) or None
         self.env_steps = 0
 
     @property
@@ -68,11 +74,15 @@ class GaussianActionNoise(Exploration):
         frac = min(self.env_steps / self.anneal_steps, 1.0)
         return self.std + (self.std_final - self.std) * frac
 
-    def __call__(self, action: Tensor) -> Tensor:
+    def noise(self, like: Tensor) -> Tensor:
+        """``sigma_t N(0, I)`` shaped like ``like``, times the per-dimension ``scale``."""
         noise = torch.randn(
-            action.shape, device=action.device, dtype=action.dtype, generator=self.generator
-        )
-        return (action + self.sigma * noise).clamp(-1.0, 1.0)
+            like.shape, device=like.device, dtype=like.dtype, generator=self.generator
+        ).mul_(self.sigma)
+        return noise if self.scale is None else noise.mul_(self.scale)
+
+    def __call__(self, action: Tensor) -> Tensor:
+        return (action + self.noise(action)).clamp(-1.0, 1.0)
 
     def action(self, role: int, actor: nn.Module, policy_input: Tensor) -> Tensor:
         return self(actor(policy_input))
@@ -103,8 +113,9 @@ class OrnsteinUhlenbeckNoise(GaussianActionNoise):
         anneal_steps: int,
         theta: float,
         generator: torch.Generator,
+        scale: Tensor | None = None,
     ) -> None:
-        super().__init__(std, std_final, anneal_steps, generator)
+        super().__init__(std, std_final, anneal_steps, generator, scale)
         if not 0.0 < theta <= 1.0:
             raise ValueError(f"ou_theta must be in (0, 1], got {theta}")
         self.theta = float(theta)
@@ -115,10 +126,7 @@ class OrnsteinUhlenbeckNoise(GaussianActionNoise):
         state = self.states.get(role)
         if state is None or state.shape != action.shape:
             state = torch.zeros_like(action)
-        noise = torch.randn(
-            action.shape, device=action.device, dtype=action.dtype, generator=self.generator
-        )
-        state = state.mul(1.0 - self.theta).add_(noise, alpha=self.sigma)
+        state = state.mul(1.0 - self.theta).add_(self.noise(action))
         self.states[role] = state
         return (action + state).clamp(-1.0, 1.0)
 

@@ -85,6 +85,10 @@ def validate(cfg: DictConfig) -> None:
     ):
         if cfg[key] < 1:
             raise ConfigError(f"{key} must be >= 1, got {cfg[key]}")
+    if cfg.warmup_actions not in ("uniform", "policy"):
+        raise ConfigError(
+            f"warmup_actions={cfg.warmup_actions!r} is not supported; valid: uniform, policy"
+        )
     if cfg.updates_per_step < 0:
         raise ConfigError(f"updates_per_step must be >= 0, got {cfg.updates_per_step}")
     for key in ("log_interval", "eval_interval", "checkpoint_interval"):
@@ -470,7 +474,7 @@ class Runner:
             obs = self.obs
             self.algo.set_progress(self.env_steps)
             self.algo.observe(obs)
-            if self.env_steps < cfg.warmup_steps:
+            if self.env_steps < cfg.warmup_steps and cfg.warmup_actions == "uniform":
                 actions = self.random_actions()
             else:
                 actions = self.algo.act(obs, explore=True)

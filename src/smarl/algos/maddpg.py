@@ -96,6 +96,7 @@ class MADDPG(Algorithm):
             group["lr"] for group in [*self.actor_opt.param_groups, *self.critic_opt.param_groups]
         ]
         self.check_update_settings()
+        self.noise_scale = self.make_noise_scale()
         self.exploration = self.make_exploration()
         self.bootstrap_bounds = self.make_bootstrap_bounds()
         # target policy smoothing noise (algo.target_noise), its own stream so that turning it
@@ -132,6 +133,7 @@ class MADDPG(Algorithm):
                 cfg.noise_std_final,
                 int(cfg.noise_anneal * self.ctx.total_steps),
                 generator,
+                self.noise_scale,
             )
         if cfg.exploration == "ou":
             try:
@@ -141,6 +143,7 @@ class MADDPG(Algorithm):
                     int(cfg.noise_anneal * self.ctx.total_steps),
                     cfg.ou_theta,
                     generator,
+                    self.noise_scale,
                 )
             except ValueError as err:
                 raise ConfigError(f"algo.{err}") from None
@@ -161,6 +164,21 @@ class MADDPG(Algorithm):
             f"algo.exploration={cfg.exploration!r} is not supported; valid: gaussian, ou, "
             "param_noise"
         )
+
+    def make_noise_scale(self) -> Tensor | None:
+        """``algo.noise_scale`` as a ``[act_dim]`` tensor (one factor per action dimension)."""
+        scale = self.cfg.noise_scale
+        if scale is None:
+            return None
+        dims = set(self.spec.act_dims)
+        if len(dims) != 1 or len(scale) != self.spec.act_dims[0]:
+            raise ConfigError(
+                f"algo.noise_scale has {len(scale)} factors; it needs one per action dimension "
+                f"and equal action sizes for all roles (this env's: {list(self.spec.act_dims)})"
+            )
+        if any(f < 0 for f in scale):
+            raise ConfigError(f"algo.noise_scale factors must be >= 0, got {list(scale)}")
+        return torch.tensor([float(f) for f in scale], device=self.device)
 
     def check_update_settings(self) -> None:
         """One clear error for an invalid update setting (learning rates, TD3, critic loss)."""
@@ -265,14 +283,18 @@ class MADDPG(Algorithm):
         )
 
     def smooth_target_action(self, action: Tensor) -> Tensor:
-        """``clamp(a + clip(eps, -c, c), -1, 1)``, ``eps ~ N(0, target_noise^2)`` (TD3)."""
+        """``clamp(a + clip(eps, -c, c), -1, 1)``, ``eps ~ N(0, target_noise^2)`` (TD3); with
+        ``algo.noise_scale`` both the noise and the clip ``c`` are scaled per dimension."""
         if self.cfg.target_noise == 0:
             return action
         noise = torch.randn(
             action.shape, generator=self.target_noise_rng, device=action.device
         ).mul_(self.cfg.target_noise)
         clip = self.cfg.target_noise_clip
-        return (action + noise.clamp_(-clip, clip)).clamp_(-1.0, 1.0)
+        noise.clamp_(-clip, clip)
+        if self.noise_scale is not None:
+            noise.mul_(self.noise_scale)  # scaling after clipping = clipping at c * scale
+        return (action + noise).clamp_(-1.0, 1.0)
 
     # ------------------------------------------------------------------ update
     def update(self, batch: Batch) -> dict[str, Tensor]:

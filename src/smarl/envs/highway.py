@@ -13,9 +13,12 @@ Coordinates and units (every constant is a :class:`HighwayConfig` field):
 * A vehicle is a ``vehicle_length x vehicle_width`` rectangle centred on ``(x, y)``.
 
 Physics (36 Hz, 9 substeps of ``dt = 1/36 s`` per action, i.e. 4 actions per second; 240 steps =
-60 s per episode). Actions are rates *(author's code, SPEC 5.4)*: every substep
-``acceleration += a0 * acceleration_rate * dt`` clipped to ``+-max_acceleration`` and
-``steering += a1 * steering_rate * dt`` clipped to ``+-max_steering``. Motion follows the
+60 s per episode). Actions are rates *(author's code, SPEC 5.4)* by default
+(``action_mode = "rate"``): every substep ``acceleration += a0 * acceleration_rate * dt``
+clipped to ``+-max_acceleration`` and ``steering += a1 * steering_rate * dt`` clipped to
+``+-max_steering``. ``action_mode = "direct"`` (our option) sets them instead, as highway-env's
+``ContinuousAction`` does: ``acceleration = a0 * max_acceleration`` and
+``steering = a1 * max_steering`` for the whole step. Motion follows the
 kinematic bicycle model with the reference point at the centre of gravity, half-way between the
 axles (``l_r = wheelbase / 2``)::
 
@@ -78,6 +81,8 @@ from smarl.config import EnvConfig
 from smarl.envs.base import BatchedEnv, EnvSpec, Step
 from smarl.registry import ENVS
 
+ACTION_MODES = ("rate", "direct")
+
 
 @dataclass
 class HighwayConfig(EnvConfig):
@@ -97,6 +102,10 @@ class HighwayConfig(EnvConfig):
     acceleration_rate: float = 5.0  # m/s^3 at action a0 = 1: acceleration += a0 * rate * dt
     max_steering: float = 30.0  # degrees; steering state clipped to +-this
     steering_rate: float = 30.0  # degrees/s at action a1 = 1: steering += a1 * rate * dt
+    # "rate": actions change acceleration and steering at the rates above (author's code);
+    # "direct": actions set them, a0 * max_acceleration and a1 * max_steering (highway-env's
+    # ContinuousAction; our option, see README "Highway").
+    action_mode: str = "rate"
     physics_hz: float = 36.0  # physics substeps per second (dt = 1 / physics_hz)
     substeps: int = 9  # physics substeps per action: 36 Hz / 9 = 4 actions per second
     episode_length: int = 240  # actions per episode: 240 / 4 Hz = 60 s
@@ -284,6 +293,10 @@ class HighwayEnv(BatchedEnv):
             problems.append(f"obstacle_offset must lie in [0, {max_offset:g}] to stay in the lane")
         if cfg.substeps < 1 or cfg.physics_hz <= 0 or cfg.episode_length < 1:
             problems.append("need substeps >= 1, physics_hz > 0, episode_length >= 1")
+        if cfg.action_mode not in ACTION_MODES:
+            problems.append(
+                f"action_mode must be one of {', '.join(ACTION_MODES)}, got {cfg.action_mode!r}"
+            )
         if cfg.obstacle_spawn_min > cfg.obstacle_spawn_max:
             problems.append("obstacle_spawn_min must not exceed obstacle_spawn_max")
         if problems:
@@ -369,11 +382,14 @@ class HighwayEnv(BatchedEnv):
             self._place_obstacles(left_behind)
 
     # ------------------------------------------------------------------------------ physics
-    def _advance(self, acceleration_step: Tensor, steering_step: Tensor) -> None:
-        """One physics substep of ``dt``: action rates, bicycle model, obstacles straight on."""
+    def _advance(self, acceleration_step: Tensor | None, steering_step: Tensor | None) -> None:
+        """One physics substep of ``dt``: action rates (none in direct mode), bicycle model,
+        obstacles straight on."""
         cfg, s, dt, n_agents = self.cfg, self._sim, self.dt, self.n_agents
-        s.acceleration.add_(acceleration_step).clamp_(-cfg.max_acceleration, cfg.max_acceleration)
-        s.steering.add_(steering_step).clamp_(-self.max_steering, self.max_steering)
+        if acceleration_step is not None and steering_step is not None:
+            s.acceleration.add_(acceleration_step)
+            s.acceleration.clamp_(-cfg.max_acceleration, cfg.max_acceleration)
+            s.steering.add_(steering_step).clamp_(-self.max_steering, self.max_steering)
         speed = s.speed[:n_agents]
         new_speed = torch.add(speed, s.acceleration, alpha=dt).clamp_(0.0, cfg.max_speed)
         distance = (speed + new_speed).mul_(0.5 * dt)  # exact for constant acceleration
@@ -482,8 +498,13 @@ class HighwayEnv(BatchedEnv):
         cfg, s, n_agents = self.cfg, self._sim, self.n_agents
         role_actions = torch.stack(actions).clamp_(-1.0, 1.0)  # [A, B, 2], roles at t
         vehicle_actions = self._in_role_order(role_actions, self._role_of_vehicle)
-        acceleration_step = vehicle_actions[..., 0] * (cfg.acceleration_rate * self.dt)
-        steering_step = vehicle_actions[..., 1] * (self.steering_rate * self.dt)
+        if cfg.action_mode == "direct":
+            s.acceleration.copy_(vehicle_actions[..., 0]).mul_(cfg.max_acceleration)
+            s.steering.copy_(vehicle_actions[..., 1]).mul_(self.max_steering)
+            acceleration_step = steering_step = None
+        else:
+            acceleration_step = vehicle_actions[..., 0] * (cfg.acceleration_rate * self.dt)
+            steering_step = vehicle_actions[..., 1] * (self.steering_rate * self.dt)
         crashed = torch.zeros(n_agents, self.num_envs, dtype=torch.bool, device=self.device)
         for _ in range(cfg.substeps):
             self._advance(acceleration_step, steering_step)

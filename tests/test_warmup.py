@@ -1,0 +1,49 @@
+"""``warmup_actions``: what the runner plays before ``warmup_steps`` (no updates either way)."""
+
+import pytest
+import torch
+
+from smarl.config import ConfigError
+from smarl.runner import Runner, validate
+
+FAST = [
+    "env=highway_easy",
+    "num_envs=8",
+    "total_steps=160",
+    "warmup_steps=160",
+    "eval_interval=0",
+    "eval_episodes=1",
+    "log_interval=160",
+    "progress=false",
+    "algo.actor_hidden=[16]",
+    "algo.critic_hidden=[16]",
+    "algo.noise_std=0.0",
+    "algo.noise_std_final=0.0",
+]
+
+
+def stored_vs_greedy(runner: Runner) -> tuple[torch.Tensor, torch.Tensor]:
+    batch = runner.buffer.gather(torch.arange(len(runner.buffer)))
+    greedy = runner.algo.act(runner.algo.normalise_obs(batch.obs), explore=False)
+    return torch.cat(batch.act), torch.cat(greedy)
+
+
+def test_policy_warmup_plays_the_untrained_policies(compose, tmp_path) -> None:
+    runner = Runner(compose([*FAST, "warmup_actions=policy"]), tmp_path / "policy")
+    summary = runner.train()
+    assert summary["updates"] == 0
+    stored, greedy = stored_vs_greedy(runner)  # noise 0: the stored actions are the policies'
+    torch.testing.assert_close(stored, greedy)
+
+
+def test_uniform_warmup_plays_uniform_random_actions(compose, tmp_path) -> None:
+    runner = Runner(compose([*FAST, "warmup_actions=uniform"]), tmp_path / "uniform")
+    runner.train()
+    stored, greedy = stored_vs_greedy(runner)
+    assert (stored - greedy).abs().mean() > 0.3  # uniform in [-1, 1], not the policies
+    assert stored.min() < -0.9 and stored.max() > 0.9
+
+
+def test_unknown_warmup_actions_are_refused(compose) -> None:
+    with pytest.raises(ConfigError, match="warmup_actions='expert' is not supported; valid"):
+        validate(compose(["warmup_actions=expert"]))
