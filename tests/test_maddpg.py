@@ -189,3 +189,21 @@ def test_bound_bootstrap_clips_q_next_to_the_return_range():
         linear_maddpg(base, bound_bootstrap=True)
     with pytest.raises(ConfigError, match="needs gamma < 1"):
         linear_maddpg(spec, bound_bootstrap=True, gamma=1.0)
+
+
+def test_actor_final_init_starts_the_policies_near_zero_actions():
+    spec = make_spec([0, 0], obs_dims=[6, 6], act_dims=[2, 2])
+    algo = make_algo("maddpg", spec, actor_final_init=3e-3, actor_hidden=[64, 64])
+    for actor in algo.actors:
+        out = actor.net[-1]
+        assert out.weight.abs().max() <= 3e-3 and out.bias.abs().max() <= 3e-3
+        assert out.weight.std() > 1e-3  # drawn, not zeroed
+        actions = actor(torch.randn(1000, 6))
+        assert actions.abs().max() < 0.05  # 64 hidden units of O(1) times weights of 3e-3
+    default = make_algo("maddpg", spec, actor_hidden=[64, 64])
+    assert default.actors[0].net[-1].weight.abs().max() > 0.1  # PyTorch's U(+-1/sqrt(64))
+
+
+def test_non_positive_actor_final_init_is_refused():
+    with pytest.raises(ConfigError, match="algo.actor_final_init must be > 0 or null, got 0.0"):
+        make_algo("maddpg", make_spec([0, 0]), actor_final_init=0.0)

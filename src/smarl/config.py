@@ -41,6 +41,9 @@ class AlgoConfig:
 
     name: str = MISSING
     actor_hidden: list[int] = field(default_factory=lambda: [64, 64])
+    # Output layer of the actors from U(-v, v) (DDPG's 3e-3: initial actions near 0, e.g. a
+    # car that drives straight on instead of steering off the road); null = PyTorch default.
+    actor_final_init: float | None = None
     critic_hidden: list[int] = field(default_factory=lambda: [64, 64])
     # Clipped double-Q (TD3, Fujimoto et al. 2018): two critics per role, trained on the same
     # target, the target bootstraps from the smaller; counters the overestimation that an actor

@@ -44,11 +44,29 @@ def mlp(in_dim: int, hidden: Sequence[int], out_dim: int, act: str = "relu") -> 
 
 
 class Actor(nn.Module):
-    """Deterministic policy ``mu_i(o_i, a_L(i))`` with a tanh output in [-1, 1]."""
+    """Deterministic policy ``mu_i(o_i, a_L(i))`` with a tanh output in [-1, 1].
 
-    def __init__(self, in_dim: int, act_dim: int, hidden: Sequence[int], act: str = "relu") -> None:
+    ``final_init`` > 0 draws the output layer's weights and biases from
+    ``U(-final_init, final_init)`` (DDPG, Lillicrap et al. 2016, sec. 7: 3e-3, so that the
+    initial actions are near zero); ``None`` keeps PyTorch's default initialisation.
+    """
+
+    def __init__(
+        self,
+        in_dim: int,
+        act_dim: int,
+        hidden: Sequence[int],
+        act: str = "relu",
+        final_init: float | None = None,
+    ) -> None:
         super().__init__()
         self.net = mlp(in_dim, hidden, act_dim, act)
+        if final_init is not None:
+            if final_init <= 0:
+                raise ValueError(f"actor final_init must be > 0, got {final_init}")
+            output = self.net[-1]
+            nn.init.uniform_(output.weight, -final_init, final_init)
+            nn.init.uniform_(output.bias, -final_init, final_init)
 
     def forward(self, x: Tensor) -> Tensor:
         return torch.tanh(self.net(x))

@@ -68,6 +68,7 @@ class MADDPG(Algorithm):
 
     def __init__(self, cfg: Any, ctx: TrainContext) -> None:
         super().__init__(cfg, ctx)
+        self.check_update_settings()
         spec = self.spec
         self.n = spec.n_roles
         self.hierarchy = self.make_hierarchy()
@@ -77,6 +78,7 @@ class MADDPG(Algorithm):
                 spec.act_dims[i],
                 cfg.actor_hidden,
                 cfg.activation,
+                cfg.actor_final_init,
             )
             for i in range(self.n)
         ).to(self.device)
@@ -95,7 +97,6 @@ class MADDPG(Algorithm):
         self.base_lrs = [
             group["lr"] for group in [*self.actor_opt.param_groups, *self.critic_opt.param_groups]
         ]
-        self.check_update_settings()
         self.noise_scale = self.make_noise_scale()
         self.exploration = self.make_exploration()
         self.bootstrap_bounds = self.make_bootstrap_bounds()
@@ -181,7 +182,7 @@ class MADDPG(Algorithm):
         return torch.tensor([float(f) for f in scale], device=self.device)
 
     def check_update_settings(self) -> None:
-        """One clear error for an invalid update setting (learning rates, TD3, critic loss)."""
+        """One clear error for an invalid setting (learning rates, actor init, TD3, critic loss)."""
         cfg = self.cfg
         if not 0.0 < cfg.lr_final <= 1.0:
             raise ConfigError(f"algo.lr_final must be in (0, 1], got {cfg.lr_final}")
@@ -189,6 +190,10 @@ class MADDPG(Algorithm):
             raise ConfigError(
                 f"algo.target_noise ({cfg.target_noise}) and algo.target_noise_clip "
                 f"({cfg.target_noise_clip}) must be >= 0"
+            )
+        if cfg.actor_final_init is not None and cfg.actor_final_init <= 0:
+            raise ConfigError(
+                f"algo.actor_final_init must be > 0 or null, got {cfg.actor_final_init}"
             )
         if cfg.policy_delay < 1:
             raise ConfigError(f"algo.policy_delay must be >= 1, got {cfg.policy_delay}")
