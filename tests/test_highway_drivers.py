@@ -12,10 +12,10 @@ from smarl.envs.highway import HighwayConfig, HighwayEnv
 from smarl.envs.highway_drivers import evaluate
 
 
-@pytest.fixture(scope="module")
-def easy_figures():
+@pytest.fixture(scope="module", params=["rate", "direct"])
+def easy_figures(request):
     torch.set_num_threads(1)
-    env = HighwayEnv(HighwayConfig(), num_envs=64)
+    env = HighwayEnv(HighwayConfig(action_mode=request.param), num_envs=64)
     return {driver: evaluate(env, driver) for driver in ("zero", "follow", "overtake")}
 
 

@@ -244,7 +244,8 @@ def test_training_runs_end_to_end_on_highway_easy(compose, tmp_path, algo_name: 
 
 def test_highway_experiment_config(compose) -> None:
     """``+experiment=highway`` sets the measured CPU-sized settings (thesis rates, 2 x 128 nets,
-    gamma 0.99, 5-step rows, bounded bootstrap; README "Highway"); choices and keys on the
+    gamma 0.99, 5-step rows, bounded bootstrap, direct actions, a tenth of the noise on the
+    steering, policy warm-up; README "Highway"); choices and keys on the
     command line win over the experiment's."""
     cfg = compose(["+experiment=highway"])
     assert (cfg.algo.name, cfg.env.name, cfg.schedule.name) == ("maddpg", "highway_easy", "linear")
@@ -254,6 +255,8 @@ def test_highway_experiment_config(compose) -> None:
     assert (cfg.algo.noise_std, cfg.algo.noise_std_final, cfg.updates_per_step) == (0.15, 0.02, 0.5)
     assert (cfg.n_step, cfg.algo.target_noise, cfg.algo.twin_critics) == (5, 0.2, False)
     assert cfg.algo.bound_bootstrap and cfg.env.observe_heading
+    assert (cfg.env.action_mode, cfg.warmup_actions) == ("direct", "policy")
+    assert list(cfg.algo.noise_scale) == [1.0, 0.1]
     assert cfg.total_steps == 100_000 and cfg.buffer_size >= cfg.total_steps
     validate(cfg)
     cfg = compose(["+experiment=highway", "algo=smarl", "env=highway_hard", "total_steps=123"])

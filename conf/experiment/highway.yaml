@@ -12,7 +12,10 @@ total_steps: 100000       # ~12 min here (2 runs side by side on the 2-core mach
 num_envs: 16              # 16 copies: 240-step episodes, so several hundred episodes in a run
 batch_size: 256
 buffer_size: 200000       # holds the whole run
-warmup_steps: 5000        # random actions first: crashes and off-road episodes to learn from
+warmup_steps: 5000        # no updates for the first 5000 steps ...
+# ... acting with the untrained policies and their noise: uniform random actions steer off
+# the road within 2 steps (half the warm-up rows were crashes, every moving state looked lethal)
+warmup_actions: policy
 updates_per_step: 0.5     # cheap 2 x 128 updates: 47.5k of them
 # Replay rows of 5 steps along each vehicle (smarl/nstep.py): the speed rewards of 5 steps
 # in one target, and a critic's bias re-enters its targets discounted by gamma^5 (item 3).
@@ -24,6 +27,10 @@ checkpoint_interval: 10000  # keeps every 10k policy for smarl-eval / smarl-diag
 keep_checkpoints: 15
 
 env:
+  # Actions set acceleration and steering (highway-env's ContinuousAction; our option). With
+  # the author's rates (action_mode: rate) every run so far learnt to stand still: once the
+  # acceleration state is at -5 m/s^2, no action noise brings it back above 0 (item 5).
+  action_mode: direct
   # The own heading in the observation (our option; SPEC 5.4's velocity shows it only as
   # vy = v sin(heading), nearly nothing at low speed, where lane keeping starts).
   observe_heading: true
@@ -50,11 +57,12 @@ algo:
   # Q' clipped to the range the rewards allow (<= 0): a follower critic extrapolated to
   # +25,000 on states it never trains on, and the leader bootstrapped from it (item 4).
   bound_bootstrap: true
-  # Gaussian action noise 0.15 -> 0.02 over the first half. Steering is a rate (SPEC 5.4), so
-  # action noise random-walks the steering angle: 0.3 is 2.25 deg of steering per step and
-  # drives off the road within seconds.
+  # Gaussian action noise 0.15 -> 0.02 over the first half, a tenth of it on the steering
+  # (also for the target smoothing): 0.15 is 4.5 deg of steering, whose heading random walk
+  # leaves a 0.65 m margin to the road edge within a second at 10 m/s.
   exploration: gaussian
   noise_std: 0.15
   noise_std_final: 0.02
   noise_anneal: 0.5
+  noise_scale: [1.0, 0.1]   # acceleration, steering
   obs_norm: false           # the env scales observations to about [-1, 1]

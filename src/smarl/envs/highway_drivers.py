@@ -1,6 +1,7 @@
 """Hand-written highway drivers, for scale: what the learned policies' returns compare with.
 
     python -m smarl.envs.highway_drivers [--env highway_easy|highway_hard] [--copies 512]
+        [--action-mode rate|direct]
 
 Prints, per driver, the mean return of each role over ``--copies`` whole episodes (one per
 copy), the fraction of episodes that ended in a crash and the mean forward speed [m/s]:
@@ -47,8 +48,9 @@ def lane_gaps(env: HighwayEnv) -> tuple[torch.Tensor, torch.Tensor]:
 
 
 def drive(env: HighwayEnv, overtake: bool) -> torch.Tensor:
-    """Rate actions ``[B, A, 2]`` per learning vehicle (not per role) for lane keeping, a safe
-    following speed and (``overtake``) lane changes."""
+    """Actions ``[B, A, 2]`` per learning vehicle (not per role) for lane keeping, a safe
+    following speed and (``overtake``) lane changes, for the env's ``action_mode`` (rates that
+    reach the desired acceleration and steering within one step, or those values directly)."""
     cfg, s = env.cfg, env.state
     a = env.n_agents
     x_y, heading, speed = s.y[:, :a], s.heading[:, :a], s.speed[:, :a]
@@ -78,13 +80,17 @@ def drive(env: HighwayEnv, overtake: bool) -> torch.Tensor:
     v_des = (target_lead + 0.4 * (target_gap - 12.0)).clamp(0.0, cfg.max_speed)
     a_des = (1.5 * (v_des - speed)).clamp(-cfg.max_acceleration, cfg.max_acceleration)
     per_action = cfg.substeps / cfg.physics_hz  # s per action
-    a0 = (a_des - s.acceleration) / (cfg.acceleration_rate * per_action)
     # steering: a lateral speed towards the target lane's centre (at most 1.5 m/s and 0.1 rad), its
     # heading reached in about 0.3 s (bicycle model: heading' ~= v * steering / wheelbase)
     moving = speed.clamp(min=1.0)
     psi_des = ((-0.8 * (x_y - y_target)).clamp(-1.5, 1.5) / moving).clamp(-0.1, 0.1)
     delta_des = (cfg.wheelbase * (psi_des - heading) / (0.3 * moving)).clamp(-0.3, 0.3)
-    a1 = (delta_des - s.steering) / (math.radians(cfg.steering_rate) * per_action)
+    if cfg.action_mode == "direct":
+        a0 = a_des / cfg.max_acceleration
+        a1 = delta_des / math.radians(cfg.max_steering)
+    else:
+        a0 = (a_des - s.acceleration) / (cfg.acceleration_rate * per_action)
+        a1 = (delta_des - s.steering) / (math.radians(cfg.steering_rate) * per_action)
     return torch.stack([a0, a1], dim=-1).clamp(-1.0, 1.0)
 
 
@@ -124,12 +130,14 @@ DRIVERS = ("zero", "follow", "overtake")
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--env", default="highway_easy", choices=["highway_easy", "highway_hard"])
+    parser.add_argument("--action-mode", default="rate", choices=["rate", "direct"])
     parser.add_argument("--copies", type=int, default=512)
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()
     torch.set_num_threads(1)
     offset = HighwayConfig.obstacle_offset if args.env == "highway_easy" else HARD_OFFSET
-    env = HighwayEnv(HighwayConfig(name=args.env, obstacle_offset=offset), args.copies)
+    cfg = HighwayConfig(name=args.env, obstacle_offset=offset, action_mode=args.action_mode)
+    env = HighwayEnv(cfg, args.copies)
     for driver in DRIVERS:
         figures = evaluate(env, driver, args.seed)
         print(driver, {k: round(v, 2) for k, v in figures.items()})
