@@ -240,6 +240,15 @@ def test_training_runs_end_to_end_on_highway_easy(compose, tmp_path, algo_name: 
     assert torch.equal(obs[1:].gather(2, index)[went_on], next_obs[:-1][went_on])
     swaps = (next_role[:-1, :, 0] == 1)[went_on]
     assert swaps.any(), "the run should contain overtakes for this check to mean anything"
+    # the env's evaluation figures reach TensorBoard beside the returns
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    events = EventAccumulator(str(tmp_path / "tb"))
+    events.Reload()
+    info = summary["eval"]["info"]
+    for key in ("crash_rate", "mean_forward_speed"):
+        logged = events.Scalars(f"eval/{key}")[-1]
+        assert logged.step == 384 and logged.value == pytest.approx(info[key], abs=1e-4)
 
 
 def test_highway_experiment_config(compose) -> None:

@@ -384,9 +384,14 @@ class Runner:
                 writer.add_scalar(f"{tag}/{name}", value, self.env_steps)
 
     def log_eval(self, writer: SummaryWriter, result: dict[str, Any]) -> None:
-        """An evaluation's return per role and mean episode length in TensorBoard."""
+        """An evaluation's return per role, mean episode length and the env's own figures
+        (``evaluation_info``, e.g. the highway's crash_rate and mean_forward_speed) in
+        TensorBoard: where rewards are <= 0 a return can rise because episodes got shorter."""
         self.log_per_role(writer, "eval/return", result["return_mean"])
         writer.add_scalar("eval/episode_length", result["episode_length_mean"], self.env_steps)
+        for key, value in result.get("info", {}).items():
+            if isinstance(value, int | float) and not isinstance(value, bool) and key != "episodes":
+                writer.add_scalar(f"eval/{key}", float(value), self.env_steps)
 
     def write_log(self, writer: SummaryWriter) -> str | None:
         """Training returns and the means of the diagnostics since the last write."""
