@@ -23,14 +23,16 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import pytest
 import torch
 
 from smarl.envs.particle import KeepAwayConfig, KeepAwayEnv, PredatorPreyConfig, PredatorPreyEnv
 from smarl.envs.particle.core import ParticleEnv
+from smarl.envs.particle.mpe2_reference import mpe2_scenario
 
-mpe2 = pytest.importorskip("mpe2")
-from mpe2 import simple_push_v3, simple_tag_v3  # noqa: E402
+# mpe2 is a dev dependency: without it this test fails rather than skips. The newest installed
+# scenario versions (simple_tag_v3 on mpe2 1.1, v4 on 1.2; simple_push_v3 on both) are compared.
+simple_tag = mpe2_scenario("simple_tag")
+simple_push = mpe2_scenario("simple_push")
 
 EPISODES = 20
 STEPS = 75
@@ -192,7 +194,7 @@ def test_predator_prey_matches_mpe2_simple_tag() -> None:
     to_mpe2 = [3, 0, 1, 2]
     contacts = run_parity(
         env,
-        lambda: simple_tag_v3.parallel_env(max_cycles=STEPS, continuous_actions=True),
+        lambda: simple_tag.parallel_env(max_cycles=STEPS, continuous_actions=True),
         to_mpe2,
         n_prey=1,
         seed=11,
@@ -209,7 +211,7 @@ def test_keep_away_matches_mpe2_simple_push() -> None:
     # ours: agent, adversary_0; mpe2's world.agents: adversary_0, agent_0
     contacts = run_parity(
         env,
-        lambda: simple_push_v3.parallel_env(max_cycles=STEPS, continuous_actions=True),
+        lambda: simple_push.parallel_env(max_cycles=STEPS, continuous_actions=True),
         to_mpe2=[1, 0],
         n_prey=1,
         seed=5,

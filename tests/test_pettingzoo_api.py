@@ -121,12 +121,12 @@ def test_role_based_env_exposes_physical_agents() -> None:
 
 
 # ------------------------------------------------------------------ the pettingzoo adapter
-mpe2 = pytest.importorskip("mpe2")
+# mpe2 is a dev dependency (the adapter's reference env): without it these tests fail, not skip.
 
 
 def simple_tag_adapter(num_envs: int, **settings) -> PettingZooAdapter:
     settings.setdefault("kwargs", {"continuous_actions": True, "max_cycles": 25})
-    return PettingZooAdapter(PettingZooConfig(id="mpe2.simple_tag_v3", **settings), num_envs)
+    return PettingZooAdapter(PettingZooConfig(id="mpe2.simple_tag", **settings), num_envs)
 
 
 def test_adapter_runs_mpe2_simple_tag_with_levels() -> None:
@@ -178,6 +178,30 @@ def test_adapter_needs_box_actions_and_matching_levels() -> None:
         simple_tag_adapter(1, levels=[0, 1])
     with pytest.raises(ConfigError, match="cannot import"):
         PettingZooAdapter(PettingZooConfig(id="no_such_module_xyz"), 1)
+    # a version the installed mpe2 lacks: the error names the versions it has
+    missing = r"simple_tag_v1 is not installed; this mpe2 has mpe2\.simple_tag_v"
+    with pytest.raises(ConfigError, match=missing):
+        PettingZooAdapter(PettingZooConfig(id="mpe2.simple_tag_v1"), 1)
+    with pytest.raises(ConfigError, match="not in PettingZoo's parallel registry"):
+        PettingZooAdapter(PettingZooConfig(id="registry:nowhere/nothing-v0"), 1)
+
+
+def test_adapter_takes_an_explicit_version_and_a_registry_id() -> None:
+    import pettingzoo
+
+    from smarl.envs.particle.mpe2_reference import mpe2_scenario
+
+    versioned = mpe2_scenario("simple_tag").__name__  # e.g. mpe2.simple_tag_v4
+    explicit = PettingZooAdapter(PettingZooConfig(id=versioned), 1)
+    assert explicit.spec.obs_dims == simple_tag_adapter(1).spec.obs_dims
+    registry_id = "smarl_test/simple_tag-v0"
+    if registry_id not in pettingzoo.parallel_registry:
+        pettingzoo.register("parallel", registry_id, entry_point=f"{versioned}:parallel_env")
+    registered = PettingZooAdapter(
+        PettingZooConfig(id=f"registry:{registry_id}", kwargs={"continuous_actions": True}), 2
+    )
+    assert registered.spec.act_dims == (5,) * 4
+    assert [o.shape for o in registered.reset(seed=0)] == [(2, 16)] * 3 + [(2, 14)]
 
 
 def test_adapter_composes_from_the_command_line(compose) -> None:
@@ -186,7 +210,7 @@ def test_adapter_composes_from_the_command_line(compose) -> None:
     cfg = compose(
         [
             "env=pettingzoo",
-            "env.id=mpe2.simple_tag_v3",
+            "env.id=mpe2.simple_tag",
             "env.kwargs={continuous_actions:true,max_cycles:10}",
             "env.levels=[1,1,1,0]",
             "env.episode_length=10",

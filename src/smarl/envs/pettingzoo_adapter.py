@@ -1,11 +1,17 @@
 """``pettingzoo``: bring your own env. Runs any PettingZoo ``ParallelEnv`` with continuous
 (``Box``) actions inside smarl, with the hierarchy levels given in the config:
 
-    smarl-run env=pettingzoo env.id=mpe2.simple_tag_v3 \
+    smarl-run env=pettingzoo env.id=mpe2.simple_tag \
         'env.kwargs={continuous_actions:true,max_cycles:25}' env.levels=[1,1,1,0]
 
-``env.id`` names a module with a ``parallel_env(**kwargs)`` factory (PettingZoo's convention) or,
-as ``package.module:factory``, any callable returning a ``ParallelEnv``. Roles are the env's
+``env.id`` names one of
+* a module with a ``parallel_env(**kwargs)`` factory (PettingZoo's convention), versioned
+  (``mpe2.simple_tag_v4``) or not (``mpe2.simple_tag``: the newest version installed, see
+  :mod:`smarl.envs.versioned`);
+* ``package.module:factory``, any callable returning a ``ParallelEnv``;
+* an id of PettingZoo's registry (``pettingzoo.make("parallel", id)``, PettingZoo >= 1.28),
+  written ``registry:<id>``, e.g. ``registry:butterfly/pistonball-v6``.
+ Roles are the env's
 ``possible_agents`` in order; ``env.levels`` (and optionally ``env.teams``) give one entry per
 agent, ``[]`` meaning all on level 0 (MADDPG's flat setting).
 
@@ -13,7 +19,7 @@ Trade-off: the ``B`` copies are a Python list of independent ``ParallelEnv`` obj
 after another, with numpy <-> torch conversion on every step. That is as correct as the wrapped
 env and needs no porting, but it is not vectorised: steps per second grow at best linearly with
 the CPU time spent, typically orders of magnitude slower than a native batched env (compare
-``predator_prey`` with ``env.id=mpe2.simple_tag_v3``). Use it to try a task; port the task to a
+``predator_prey`` with ``env.id=mpe2.simple_tag``). Use it to try a task; port the task to a
 :class:`~smarl.envs.base.BatchedEnv` for long runs.
 
 Details: actions in ``[-1, 1]`` are clipped and mapped affinely onto each agent's ``Box`` bounds;
@@ -27,7 +33,7 @@ envs remove agents) keeps its last observation and gets reward 0 until the episo
 
 from __future__ import annotations
 
-import importlib
+import functools
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -37,15 +43,17 @@ from torch import Tensor
 
 from smarl.config import ConfigError, EnvConfig
 from smarl.envs.base import BatchedEnv, EnvSpec, Step
+from smarl.envs.versioned import import_env_module
 from smarl.registry import ENVS
 
 SEED_RANGE = 2**31 - 1
+REGISTRY_PREFIX = "registry:"
 
 
 @dataclass
 class PettingZooConfig(EnvConfig):
     name: str = "pettingzoo"
-    id: str = "mpe2.simple_tag_v3"  # module with parallel_env(), or "module:factory"
+    id: str = "mpe2.simple_tag"  # module with parallel_env(), "module:factory" or "registry:<id>"
     kwargs: dict[str, Any] = field(default_factory=lambda: {"continuous_actions": True})
     levels: list[int] = field(default_factory=list)  # per agent (possible_agents order); [] = 0
     teams: list[int] = field(default_factory=list)  # per agent; [] = every agent alone
@@ -53,16 +61,33 @@ class PettingZooConfig(EnvConfig):
 
 
 def resolve_factory(env_id: str) -> Any:
-    """The ``ParallelEnv`` factory that ``env_id`` names (``module`` or ``module:callable``)."""
+    """The ``ParallelEnv`` factory that ``env_id`` names (see the module docstring)."""
+    if env_id.startswith(REGISTRY_PREFIX):
+        return _registry_factory(env_id)
     module_name, _, attr = env_id.partition(":")
     try:
-        module = importlib.import_module(module_name)
+        module = import_env_module(module_name)
     except ImportError as err:
         raise ConfigError(f"env.id={env_id!r}: cannot import {module_name!r} ({err})") from err
     attr = attr or "parallel_env"
     if not hasattr(module, attr):
-        raise ConfigError(f"env.id={env_id!r}: module {module_name!r} has no {attr!r}")
+        raise ConfigError(f"env.id={env_id!r}: module {module.__name__!r} has no {attr!r}")
     return getattr(module, attr)
+
+
+def _registry_factory(env_id: str) -> Any:
+    """``pettingzoo.make("parallel", <id>, **kwargs)`` as a factory (PettingZoo's registry)."""
+    import pettingzoo
+
+    registry_id = env_id[len(REGISTRY_PREFIX) :]
+    if not hasattr(pettingzoo, "make"):
+        raise ConfigError(f"env.id={env_id!r}: this PettingZoo has no registry (needs >= 1.28)")
+    if registry_id not in pettingzoo.parallel_registry:
+        raise ConfigError(
+            f"env.id={env_id!r}: not in PettingZoo's parallel registry "
+            f"(has: {', '.join(sorted(pettingzoo.parallel_registry))})"
+        )
+    return functools.partial(pettingzoo.make, "parallel", registry_id)
 
 
 def _per_agent(values: list[int], n: int, what: str, default: list[int]) -> tuple[int, ...]:

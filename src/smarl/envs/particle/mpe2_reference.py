@@ -7,26 +7,33 @@ mpe2 is an optional dependency (``pip install smarl[bench]``), imported only whe
 from __future__ import annotations
 
 import time
+from types import ModuleType
 from typing import Any
 
 import numpy as np
 
+from smarl.envs.versioned import import_env_module
 from smarl.registry import BENCH_REFERENCES
 
 EPISODE_LENGTH = 75  # as our envs (SPEC 5.2, 5.3)
 
 
+def mpe2_scenario(base: str) -> ModuleType:
+    """The newest installed version of mpe2's scenario module ``base`` (``simple_tag`` ->
+    ``mpe2.simple_tag_v4`` on mpe2 1.2, ``simple_tag_v3`` on 1.1): the physics, rewards and
+    observations our parity test checks are the same in both (README "Particle envs")."""
+    return import_env_module(f"mpe2.{base}")
+
+
 def make_mpe2_env(env_name: str) -> Any:
     """mpe2's parallel env for one of our particle envs, with continuous actions.
 
-    ``predator_prey`` -> ``simple_tag_v3`` (1 prey, 3 predators, 2 obstacles, our defaults);
-    ``keep_away`` -> ``simple_push_v3`` (mpe2 fixes it at 1 adversary and 2 landmarks, while
+    ``predator_prey`` -> ``simple_tag`` (1 prey, 3 predators, 2 obstacles, our defaults);
+    ``keep_away`` -> ``simple_push`` (mpe2 fixes it at 1 adversary and 2 landmarks, while
     our default has 2 adversaries).
     """
     if env_name == "predator_prey":
-        from mpe2 import simple_tag_v3
-
-        return simple_tag_v3.parallel_env(
+        return mpe2_scenario("simple_tag").parallel_env(
             num_good=1,
             num_adversaries=3,
             num_obstacles=2,
@@ -34,9 +41,9 @@ def make_mpe2_env(env_name: str) -> Any:
             continuous_actions=True,
         )
     if env_name == "keep_away":
-        from mpe2 import simple_push_v3
-
-        return simple_push_v3.parallel_env(max_cycles=EPISODE_LENGTH, continuous_actions=True)
+        return mpe2_scenario("simple_push").parallel_env(
+            max_cycles=EPISODE_LENGTH, continuous_actions=True
+        )
     raise ValueError(f"mpe2 reference: no mpe2 scenario for env {env_name!r}")
 
 
