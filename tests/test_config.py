@@ -1,13 +1,11 @@
 import subprocess
 import sys
-from pathlib import Path
 
 import pytest
 from hydra.errors import ConfigCompositionException
 
+from smarl.cli import CONF_DIR as CONF  # the config shipped in the package
 from smarl.registry import ALGOS, ENVS, SCHEDULES
-
-CONF = Path(__file__).resolve().parents[1] / "conf"
 
 
 def group_members(group):

@@ -1,10 +1,8 @@
-from pathlib import Path
 
 import pytest
 
+from smarl.cli import CONF_DIR as CONF  # the config shipped in the package
 from smarl.registry import ALGOS, ENVS, SCHEDULES, Registry, UnknownNameError
-
-CONF = Path(__file__).resolve().parents[1] / "conf"
 
 
 def test_unknown_name_lists_registered_names():

@@ -4,25 +4,29 @@
     smarl-run -m seed=0,1,2 schedule.alpha=0,0.5,1      # a multirun sweep, one folder per job
     smarl-run resume=outputs/runs/<run>                  # continue a killed run in its folder
 
-Configuration lives in ``conf/`` (groups ``algo``, ``env``, ``schedule``); the root schema is
-:class:`smarl.config.Config`. Errors in the configuration are reported in one line.
+Configuration ships inside the package, ``smarl/conf/`` (Hydra's ``pkg://smarl.conf``; the
+repository's ``conf`` links to it), so an installed wheel runs from any folder. Groups ``algo``,
+``env``, ``schedule``; the root schema is :class:`smarl.config.Config`. Errors in the
+configuration are reported in one line.
 """
 
 from __future__ import annotations
 
 import sys
+from importlib.resources import files
 from pathlib import Path
 
 import hydra
 from hydra import compose as hydra_compose
-from hydra import initialize_config_dir
+from hydra import initialize_config_module
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 
 from smarl.config import ConfigError, register_root_schema
 from smarl.registry import UnknownNameError, load_plugins
 
-CONF_DIR = Path(__file__).resolve().parents[2] / "conf"
+CONF_MODULE = "smarl.conf"
+CONF_DIR = Path(str(files(CONF_MODULE)))  # the same folder on disk, for tools that list it
 
 load_plugins()
 register_root_schema()
@@ -30,7 +34,7 @@ register_root_schema()
 
 def compose(overrides: list[str] | None = None) -> DictConfig:
     """The composed config for ``overrides``, as ``smarl-run`` would see it (for scripts/tests)."""
-    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+    with initialize_config_module(config_module=CONF_MODULE, version_base="1.3"):
         return hydra_compose(config_name="config", overrides=list(overrides or []))
 
 
@@ -56,7 +60,7 @@ def run(cfg: DictConfig, run_dir: str | Path, resume: bool = False) -> dict:
     return summary
 
 
-@hydra.main(version_base="1.3", config_path=str(CONF_DIR), config_name="config")
+@hydra.main(version_base="1.3", config_path=f"pkg://{CONF_MODULE}", config_name="config")
 def _app(cfg: DictConfig) -> float:
     if cfg.resume is not None:  # main() pointed Hydra at the run folder and left .hydra/ alone
         summary = resume_run(Path(cfg.resume), progress=cfg.progress)

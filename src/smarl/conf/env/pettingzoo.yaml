@@ -1,13 +1,13 @@
 # Bring your own env (smarl.envs.pettingzoo_adapter): any PettingZoo ParallelEnv with Box actions,
 # B copies stepped in a Python loop (correct but not vectorised). Example:
-#   smarl-run env=pettingzoo env.id=mpe2.simple_tag_v3 \
+#   smarl-run env=pettingzoo env.id=mpe2.simple_tag \
 #     'env.kwargs={continuous_actions:true,max_cycles:25}' env.levels=[1,1,1,0]
 defaults:
   - pettingzoo_schema
   - _self_
 
 name: pettingzoo
-id: mpe2.simple_tag_v3   # module with parallel_env(**kwargs), or "package.module:factory"
+id: mpe2.simple_tag   # module (unversioned: newest _vN), "package.module:factory" or "registry:<id>"
 kwargs:                  # passed to the factory
   continuous_actions: true
   max_cycles: 25
