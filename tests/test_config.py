@@ -37,9 +37,13 @@ def test_wrong_type_fails_at_composition(compose):
         compose(["batch_size=lots"])
 
 
-def test_unknown_group_member_fails(compose):
-    with pytest.raises(ConfigCompositionException, match="maddpg"):
-        compose(["algo=nope"])
+@pytest.mark.parametrize("group", ["algo", "env", "schedule"])
+def test_unknown_group_member_lists_only_plugins(compose, group):
+    with pytest.raises(ConfigCompositionException) as err:
+        compose([f"{group}=nope"])
+    listed = str(err.value).split("Available options")[1].split("Config search path")[0]
+    assert sorted(listed.split()[2:]) == group_members(group)  # after "in '<group>':"
+    assert "schema" not in listed  # the schemas live in schema/<group>, not among the choices
 
 
 def run_cli(*args, tmp_path):
@@ -64,6 +68,10 @@ def run_cli(*args, tmp_path):
         (["algo=smarl", "env.levels=[0,0]"], "smarl needs at least two hierarchy levels"),
         (["algo=smarl", "schedule.alpha=1.5"], "schedule.alpha must be in [0, 1]"),
         (["schedule=nope"], "Could not find 'schedule/nope'"),
+        (["algo.actor_lr=-1"], "algo.actor_lr must be > 0, got -1.0"),
+        (["algo=smarl", "algo.gamma=1.5"], "algo.gamma must be in [0, 1], got 1.5"),
+        (["device=cuda:99"], "device='cuda:99': "),  # CPU build or too few GPUs: one line
+        (["device=mps"], "device='mps' is not supported; valid: cpu, cuda"),
     ],
 )
 def test_bad_input_gives_one_clear_error(tmp_path, args, expected):

@@ -1,7 +1,7 @@
 """Typed config schemas (Hydra structured configs).
 
 The root schema :class:`Config` holds the runner settings; each plugin registers its own group
-schema (``algo/maddpg_schema``, ``env/market_schema``, ...) via :mod:`smarl.registry`, and
+schema (``schema/algo/maddpg``, ``schema/env/market``, ...) via :mod:`smarl.registry`, and
 ``conf/<group>/<name>.yaml`` lists it first in its defaults. Hydra then rejects unknown keys and
 wrong types when the config is composed, before any training starts.
 """

@@ -5,8 +5,10 @@ references) register themselves by name where they are defined.
     class MADDPG(Algorithm): ...
 
 Registering with a ``config`` dataclass also stores it in Hydra's ConfigStore as
-``<group>/<name>_schema``, which the group's YAML file lists in its defaults: a misspelt key or a
-wrong type in ``conf/<group>/<name>.yaml`` or on the command line then fails at start-up.
+``schema/<group>/<name>``, which the group's YAML file lists in its defaults
+(``- /schema/<group>/<name>@_here_``): a misspelt key or a wrong type in
+``conf/<group>/<name>.yaml`` or on the command line then fails at start-up. The schemas live
+outside the group itself, so Hydra's list of valid choices (``algo=...``) names only plugins.
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ from typing import Any, Generic, TypeVar
 from hydra.core.config_store import ConfigStore
 
 T = TypeVar("T")
+SCHEMA_GROUP = "schema"  # ConfigStore group of the plugin schemas: schema/<group>/<name>
 
 
 class UnknownNameError(KeyError):
@@ -46,7 +49,7 @@ class Registry(Generic[T]):
                 self._configs[name] = config
                 if self.group is not None:
                     ConfigStore.instance().store(
-                        group=self.group, name=f"{name}_schema", node=config
+                        group=f"{SCHEMA_GROUP}/{self.group}", name=name, node=config
                     )
             return obj
 

@@ -94,6 +94,27 @@ def validate(cfg: DictConfig) -> None:
     for key in ("log_interval", "eval_interval", "checkpoint_interval"):
         if cfg[key] < 0 or (key == "log_interval" and cfg[key] == 0):
             raise ConfigError(f"{key} must be {'>= 1' if key == 'log_interval' else '>= 0'}")
+    check_device(str(cfg.device))
+
+
+def check_device(device: str) -> None:
+    """``device`` names a device this machine and this torch build can use (one line if not)."""
+    try:
+        kind = torch.device(device).type
+    except RuntimeError as err:
+        raise ConfigError(f"device={device!r} is not a torch device ({err})") from None
+    if kind == "cuda" and not torch.cuda.is_available():
+        why = (
+            "this torch build has no CUDA" if torch.version.cuda is None else "no GPU is visible"
+        )
+        raise ConfigError(f"device={device!r}: {why} (torch {torch.__version__}); use device=cpu")
+    if kind == "cuda" and (index := torch.device(device).index) is not None:
+        if index >= torch.cuda.device_count():
+            raise ConfigError(
+                f"device={device!r}: only {torch.cuda.device_count()} CUDA device(s) visible"
+            )
+    if kind not in ("cpu", "cuda"):
+        raise ConfigError(f"device={device!r} is not supported; valid: cpu, cuda, cuda:<index>")
 
 
 def seed_everything(seed: int) -> None:

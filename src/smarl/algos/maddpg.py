@@ -184,6 +184,15 @@ class MADDPG(Algorithm):
     def check_update_settings(self) -> None:
         """One clear error for an invalid setting (learning rates, actor init, TD3, critic loss)."""
         cfg = self.cfg
+        for key in ("actor_lr", "critic_lr"):
+            if not getattr(cfg, key) > 0:
+                raise ConfigError(f"algo.{key} must be > 0, got {getattr(cfg, key)}")
+        if not 0.0 < cfg.tau <= 1.0:
+            raise ConfigError(f"algo.tau must be in (0, 1], got {cfg.tau}")
+        if not 0.0 <= cfg.gamma <= 1.0:
+            raise ConfigError(f"algo.gamma must be in [0, 1], got {cfg.gamma}")
+        if cfg.grad_clip < 0:
+            raise ConfigError(f"algo.grad_clip must be >= 0 (0 = off), got {cfg.grad_clip}")
         if not 0.0 < cfg.lr_final <= 1.0:
             raise ConfigError(f"algo.lr_final must be in (0, 1], got {cfg.lr_final}")
         if cfg.target_noise < 0 or cfg.target_noise_clip < 0:

@@ -6,6 +6,10 @@ defaults:
   - env: market
   - schedule: static
   - _self_
+  # The chosen env's training settings (conf/preset/<env>.yaml: runner and algo keys, for
+  # every algorithm), applied after this file and the groups above; the command line and
+  # +experiment= variants still win. Hydra's defaults-list interpolation of the env choice.
+  - optional preset: ${env}
 
 seed: 0
 device: cpu

@@ -2,7 +2,7 @@
 # evaluate the other agents' worst-case actions, one normalised gradient step of size adv_eps
 # (opponents) / adv_eps_s (teammates) against Q_i, clipped to [-1, 1].
 defaults:
-  - m3ddpg_schema
+  - /schema/algo/m3ddpg@_here_
   - _self_
 
 name: m3ddpg

@@ -1,6 +1,6 @@
 # MADDPG (SPEC 2): per-agent actors, centralized critics that see all actions, no hierarchy.
 defaults:
-  - maddpg_schema
+  - /schema/algo/maddpg@_here_
   - _self_
 
 name: maddpg

@@ -2,7 +2,7 @@
 # follower gradient g = g_p + s * n(g_f). The thesis runs alpha_over_m + unit; the exact
 # Stackelberg gradient is follower_scale=alpha follower_norm=none with schedule static alpha 1.
 defaults:
-  - smarl_schema
+  - /schema/algo/smarl@_here_
   - _self_
 
 name: smarl

@@ -1,7 +1,7 @@
 # Highway driving, easy (SPEC 5.4, thesis 5.1.2): obstacles centred in their lanes.
 # Every key is a HighwayConfig field (src/smarl/envs/highway.py documents units and meaning).
 defaults:
-  - highway_schema
+  - /schema/env/highway_easy@_here_
   - _self_
 
 name: highway_easy

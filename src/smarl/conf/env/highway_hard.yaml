@@ -1,7 +1,7 @@
 # Highway driving, hard (SPEC 5.4, thesis 5.1.2): obstacles at a random lateral offset in their lane.
 # Every key is a HighwayConfig field (src/smarl/envs/highway.py documents units and meaning).
 defaults:
-  - highway_schema
+  - /schema/env/highway_hard@_here_
   - _self_
 
 name: highway_hard

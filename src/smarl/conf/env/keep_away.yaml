@@ -1,6 +1,6 @@
 # Keep-away (SPEC 5.3): MPE simple_push physics, the lone agent leads (level 0), adversaries follow.
 defaults:
-  - keep_away_schema
+  - /schema/env/keep_away@_here_
   - _self_
 
 name: keep_away

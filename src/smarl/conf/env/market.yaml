@@ -1,6 +1,6 @@
 # Stackelberg quantity competition (SPEC 5.1). Closed-form targets are in summary.json.
 defaults:
-  - market_schema
+  - /schema/env/market@_here_
   - _self_
 
 name: market

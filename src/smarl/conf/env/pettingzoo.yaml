@@ -3,7 +3,7 @@
 #   smarl-run env=pettingzoo env.id=mpe2.simple_tag \
 #     'env.kwargs={continuous_actions:true,max_cycles:25}' env.levels=[1,1,1,0]
 defaults:
-  - pettingzoo_schema
+  - /schema/env/pettingzoo@_here_
   - _self_
 
 name: pettingzoo

@@ -1,6 +1,6 @@
 # Predator-prey (SPEC 5.2): MPE simple_tag physics, prey = leaders (level 0), predators = level 1.
 defaults:
-  - predator_prey_schema
+  - /schema/env/predator_prey@_here_
   - _self_
 
 name: predator_prey

@@ -1,6 +1,6 @@
 # alpha(p), p = env_steps / horizon (SPEC 3.4)
 defaults:
-  - exp_schema
+  - /schema/schedule/exp@_here_
   - _self_
 
 name: exp

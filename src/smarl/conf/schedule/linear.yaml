@@ -1,6 +1,6 @@
 # alpha(p), p = env_steps / horizon (SPEC 3.4)
 defaults:
-  - linear_schema
+  - /schema/schedule/linear@_here_
   - _self_
 
 name: linear

@@ -1,6 +1,6 @@
 # alpha(p), p = env_steps / horizon (SPEC 3.4)
 defaults:
-  - log_schema
+  - /schema/schedule/log@_here_
   - _self_
 
 name: log

@@ -1,6 +1,6 @@
 # alpha(p), p = env_steps / horizon (SPEC 3.4)
 defaults:
-  - sigmoid_schema
+  - /schema/schedule/sigmoid@_here_
   - _self_
 
 name: sigmoid

@@ -1,6 +1,6 @@
 # A constant alpha (SPEC 3.4). Only SMARL reads the schedule.
 defaults:
-  - static_schema
+  - /schema/schedule/static@_here_
   - _self_
 
 name: static

@@ -1,6 +1,6 @@
 # alpha(p), p = env_steps / horizon (SPEC 3.4)
 defaults:
-  - step_schema
+  - /schema/schedule/step@_here_
   - _self_
 
 name: step

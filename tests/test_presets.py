@@ -1,0 +1,57 @@
+"""Per-environment presets (conf/preset/<env>.yaml): chosen with the env, for every algorithm,
+with the command line winning (Hydra's defaults-list interpolation ``preset: ${env}``)."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import pytest
+from hydra.errors import ConfigCompositionException
+
+from smarl.cli import CONF_DIR
+
+ENVS_WITH_PRESETS = sorted(
+    p.stem for p in (CONF_DIR / "env").glob("*.yaml") if p.stem != "pettingzoo"
+)
+
+
+@pytest.mark.parametrize("env", ENVS_WITH_PRESETS)
+def test_every_env_has_a_preset(env: str) -> None:
+    assert (CONF_DIR / "preset" / f"{env}.yaml").is_file()
+
+
+@pytest.mark.parametrize("algo", ["maddpg", "smarl", "m3ddpg"])
+def test_particle_preset_applies_to_every_algorithm(compose, algo: str) -> None:
+    cfg = compose([f"algo={algo}", "env=predator_prey"])
+    assert cfg.algo.name == algo and cfg.env.name == "predator_prey"
+    assert cfg.batch_size == 1440 and cfg.algo.gamma == 0.99  # thesis (SPEC 6)
+    assert list(cfg.algo.actor_hidden) == [128, 128] and cfg.algo.activation == "relu"
+    assert cfg.algo.exploration == "param_noise" and cfg.algo.obs_norm
+
+
+def test_market_keeps_the_root_defaults(compose) -> None:
+    cfg = compose(["algo=smarl"])
+    assert cfg.total_steps == 20000 and cfg.algo.gamma == 0.95 and cfg.batch_size == 256
+
+
+def test_command_line_keys_win_over_the_preset(compose) -> None:
+    cfg = compose(["env=keep_away", "algo.gamma=0.9", "batch_size=512"])
+    assert cfg.algo.gamma == 0.9 and cfg.batch_size == 512
+    assert cfg.total_steps == 300000  # the rest of the preset stays
+
+
+def test_a_misspelt_key_is_still_rejected(compose) -> None:
+    with pytest.raises(ConfigCompositionException):
+        compose(["env=predator_prey", "algo.gammma=0.9"])
+
+
+def test_cfg_job_shows_the_preset() -> None:
+    shown = subprocess.run(
+        [sys.executable, "-m", "smarl.cli", "env=predator_prey", "--cfg", "job"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert shown.returncode == 0, shown.stderr
+    assert "batch_size: 1440" in shown.stdout and "activation: relu" in shown.stdout
