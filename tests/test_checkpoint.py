@@ -19,15 +19,13 @@ from smarl.checkpoint import (
     CheckpointError,
     capture_rng,
     check_same_run,
-    config_container,
     list_checkpoints,
     load_checkpoint,
     load_latest,
     restore_rng,
     save_checkpoint,
-    typed_config,
 )
-from smarl.config import ConfigError
+from smarl.config import ConfigError, config_container, typed_config
 
 
 def state(value: float) -> dict:

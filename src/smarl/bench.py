@@ -88,9 +88,6 @@ def bench_env(args: argparse.Namespace) -> dict[str, Any]:
 
 
 def main(argv: list[str] | None = None) -> None:
-    from smarl.registry import load_plugins
-
-    load_plugins()
     parser = argparse.ArgumentParser(prog="smarl-bench", description=__doc__.split("\n\n")[0])
     sub = parser.add_subparsers(dest="command", required=True)
     p_train = sub.add_parser("train", help="a short training run; Hydra overrides follow")

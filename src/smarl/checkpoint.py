@@ -41,16 +41,13 @@ from typing import Any
 
 import numpy as np
 import torch
-from omegaconf import DictConfig, OmegaConf
 
-from smarl.config import Config, ConfigError
+from smarl.config import RESUME_FREE_KEYS, ConfigError, config_container, typed_config
 
 FORMAT = "smarl-checkpoint"
 FORMAT_VERSION = 1
 CHECKPOINT_DIR = "checkpoints"
 _NAME = re.compile(r"^step_(\d+)\.pt$")
-# Config keys that may differ between a run and its resumption without changing any result.
-RESUME_FREE_KEYS = ("resume", "progress")
 
 
 class CheckpointError(RuntimeError):
@@ -251,46 +248,6 @@ def restore_rng(state: dict[str, Any]) -> None:
     random.setstate((py["version"], tuple(int(x) for x in py["internal"].tolist()), py["gauss"]))
     if "cuda" in state and torch.cuda.is_available():
         torch.cuda.set_rng_state_all([s.cpu() for s in state["cuda"]])
-
-
-# ---------------------------------------------------------------------- run configs
-def config_container(cfg: DictConfig) -> dict[str, Any]:
-    """``cfg`` as plain data (enums as their names) for checkpoints and comparisons."""
-    return OmegaConf.to_container(cfg, resolve=True, enum_to_str=True)  # type: ignore[return-value]
-
-
-def typed_config(container: dict[str, Any] | DictConfig) -> DictConfig:
-    """A run's saved config (``.hydra/config.yaml`` or a checkpoint's) as a typed config.
-
-    The group schemas are looked up by the plugin names the config holds, so the result has
-    the same types and validation as one composed by Hydra, without needing Hydra's global
-    state (this runs inside a Hydra app on resume). Keys the schemas do not know are rejected.
-    """
-    from smarl.registry import ALGOS, ENVS, SCHEDULES, load_plugins
-
-    load_plugins()
-    saved = OmegaConf.create(container) if isinstance(container, dict) else container
-    saved = OmegaConf.masked_copy(saved, [k for k in saved if k != "hydra"])
-    root = OmegaConf.structured(Config)
-    for group, registry in (("algo", ALGOS), ("env", ENVS), ("schedule", SCHEDULES)):
-        name = OmegaConf.select(saved, f"{group}.name")
-        if name is None:
-            raise ConfigError(f"the saved config has no {group}.name")
-        schema = registry.config(str(name))
-        root[group] = OmegaConf.structured(schema) if schema is not None else {}
-    try:
-        return OmegaConf.merge(root, saved)  # type: ignore[return-value]
-    except Exception as err:  # omegaconf's validation errors: say which key, in one line
-        message = str(err).split("\n")[0]
-        raise ConfigError(f"the saved config does not fit the schemas: {message}") from None
-
-
-def load_run_config(run_dir: str | Path) -> DictConfig:
-    """The typed config saved with the run in ``run_dir`` (Hydra's ``.hydra/config.yaml``)."""
-    path = Path(run_dir) / ".hydra" / "config.yaml"
-    if not path.is_file():
-        raise ConfigError(f"{run_dir} is not a run folder: {path} does not exist")
-    return typed_config(OmegaConf.load(path))
 
 
 def check_same_run(saved: dict[str, Any], current: dict[str, Any], where: Path) -> None:

@@ -22,14 +22,13 @@ from hydra import initialize_config_module
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 
-from smarl.config import ConfigError, register_root_schema
-from smarl.registry import UnknownNameError, load_plugins
+from smarl.config import RESUME_FREE_KEYS, ConfigError, register_schemas
+from smarl.registry import UnknownNameError
 
 CONF_MODULE = "smarl.conf"
 CONF_DIR = Path(str(files(CONF_MODULE)))  # the same folder on disk, for tools that list it
 
-load_plugins()
-register_root_schema()
+register_schemas()
 
 
 def compose(overrides: list[str] | None = None) -> DictConfig:
@@ -73,7 +72,7 @@ def _app(cfg: DictConfig) -> float:
 
 def resume_run(run_dir: Path, progress: bool | None = None) -> dict:
     """Continue the run in ``run_dir`` with the config saved there (``.hydra/config.yaml``)."""
-    from smarl.checkpoint import load_run_config
+    from smarl.config import load_run_config
 
     try:
         cfg = load_run_config(run_dir)
@@ -85,7 +84,7 @@ def resume_run(run_dir: Path, progress: bool | None = None) -> dict:
 
 
 # Overrides that may accompany resume=: they change nothing the run computes.
-RESUME_ALLOWED_PREFIXES = ("resume=", "progress=", "hydra.", "hydra/")
+RESUME_ALLOWED_PREFIXES = (*(f"{key}=" for key in RESUME_FREE_KEYS), "hydra.", "hydra/")
 
 
 def resume_argv(args: list[str]) -> list[str]:

@@ -9,10 +9,11 @@ wrong types when the config is composed, before any training starts.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 from hydra.core.config_store import ConfigStore
-from omegaconf import MISSING
+from omegaconf import MISSING, DictConfig, OmegaConf
 
 
 class ConfigError(ValueError):
@@ -142,5 +143,53 @@ class Config:
     resume: str | None = None
 
 
-def register_root_schema() -> None:
+# Config keys that may differ between a run and its resumption without changing any result
+# (checked by smarl.checkpoint.check_same_run; the only keys `smarl-run resume=` accepts).
+RESUME_FREE_KEYS = ("resume", "progress")
+
+
+def register_schemas() -> None:
+    """Store the root schema and every plugin's group schema in Hydra's ConfigStore."""
+    from smarl.registry import load_plugins
+
     ConfigStore.instance().store(name="smarl_schema", node=Config)
+    load_plugins()
+
+
+# ---------------------------------------------------------------------- run configs
+def config_container(cfg: DictConfig) -> dict[str, Any]:
+    """``cfg`` as plain data (enums as their names) for checkpoints and comparisons."""
+    return OmegaConf.to_container(cfg, resolve=True, enum_to_str=True)  # type: ignore[return-value]
+
+
+def typed_config(container: dict[str, Any] | DictConfig) -> DictConfig:
+    """A run's saved config (``.hydra/config.yaml`` or a checkpoint's) as a typed config.
+
+    The group schemas are looked up by the plugin names the config holds, so the result has
+    the same types and validation as one composed by Hydra, without needing Hydra's global
+    state (this runs inside a Hydra app on resume). Keys the schemas do not know are rejected.
+    """
+    from smarl.registry import ALGOS, ENVS, SCHEDULES
+
+    saved = OmegaConf.create(container) if isinstance(container, dict) else container
+    saved = OmegaConf.masked_copy(saved, [k for k in saved if k != "hydra"])
+    root = OmegaConf.structured(Config)
+    for group, registry in (("algo", ALGOS), ("env", ENVS), ("schedule", SCHEDULES)):
+        name = OmegaConf.select(saved, f"{group}.name")
+        if name is None:
+            raise ConfigError(f"the saved config has no {group}.name")
+        schema = registry.config(str(name))
+        root[group] = OmegaConf.structured(schema) if schema is not None else {}
+    try:
+        return OmegaConf.merge(root, saved)  # type: ignore[return-value]
+    except Exception as err:  # omegaconf's validation errors: say which key, in one line
+        message = str(err).split("\n")[0]
+        raise ConfigError(f"the saved config does not fit the schemas: {message}") from None
+
+
+def load_run_config(run_dir: str | Path) -> DictConfig:
+    """The typed config saved with the run in ``run_dir`` (Hydra's ``.hydra/config.yaml``)."""
+    path = Path(run_dir) / ".hydra" / "config.yaml"
+    if not path.is_file():
+        raise ConfigError(f"{run_dir} is not a run folder: {path} does not exist")
+    return typed_config(OmegaConf.load(path))

@@ -21,11 +21,9 @@ from typing import Any
 
 import torch
 
-from smarl.algos.maddpg import MADDPG, reorder_to_next_roles
-from smarl.buffer import Batch, ReplayBuffer
-from smarl.checkpoint import typed_config
+from smarl.buffer import ReplayBuffer
+from smarl.config import typed_config
 from smarl.evaluate import find_checkpoint
-from smarl.registry import load_plugins
 
 QUANTILES = (0.01, 0.5, 0.99, 0.999)
 
@@ -35,27 +33,17 @@ def critic_diagnostics(path: str | Path, rows: int = 50_000) -> dict[str, Any]:
     """The figures listed in the module docstring, per role name, as plain numbers."""
     from smarl.runner import make_algo, make_env
 
-    load_plugins()
     _, state = find_checkpoint(path)
     cfg = typed_config(state["config"])
     env = make_env(cfg, 1)
     algo = make_algo(cfg, env)
-    if not isinstance(algo, MADDPG):
-        raise TypeError(f"{type(algo).__name__} has no MADDPG-style critics to diagnose")
     algo.load_state_dict(state["algo"])
     buffer = ReplayBuffer(env.spec, int(cfg.buffer_size), "cpu", store_discount=int(cfg.n_step) > 1)
     buffer.load_state_dict(state["buffer"])
     index = torch.arange(max(0, len(buffer) - rows), len(buffer))
     batch = buffer.gather(index)
-    batch = Batch(**{**vars(batch), "obs": algo.normalise_obs(batch.obs)})
-    target = algo.critic_target(batch)  # [B, N]
-    q = algo.critic_values(algo.critic, batch.obs, algo.joint_actions([batch.act] * algo.n))
-    next_obs = algo.normalise_obs(reorder_to_next_roles(batch.next_obs, batch.next_role))
-    next_actions = algo.target_actions(next_obs)
-    heads = algo.critic_heads(
-        algo.target_critic, next_obs, algo.joint_actions([next_actions] * algo.n)
-    )
-    q_next = heads.amin(dim=0)  # [N, B], in the role order of t+1
+    estimates = algo.critic_estimates(batch)
+    target, q, q_next = estimates["target"], estimates["q"], estimates["q_next"]
     levels = torch.tensor(QUANTILES)
     out: dict[str, Any] = {"rows": len(index), "env_steps": int(state["loop"]["env_steps"])}
     for k, name in enumerate(env.spec.names):
@@ -85,7 +73,10 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--rows", type=int, default=50_000, help="newest replay rows to use")
     args = parser.parse_args(argv)
     torch.set_num_threads(1)
-    figures = critic_diagnostics(args.path, args.rows)
+    try:
+        figures = critic_diagnostics(args.path, args.rows)
+    except NotImplementedError as err:
+        raise SystemExit(f"smarl-diagnose: error: {err}") from None
     print(f"{figures.pop('rows')} replay rows, checkpoint at env step {figures.pop('env_steps')}")
     for name, role in figures.items():
         quantiles = ", ".join(f"{p:g}: {v:.1f}" for p, v in role.pop("q_next_quantiles").items())

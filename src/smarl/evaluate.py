@@ -28,10 +28,9 @@ from smarl.checkpoint import (
     CheckpointError,
     load_checkpoint,
     load_latest,
-    typed_config,
 )
-from smarl.config import ConfigError
-from smarl.registry import UnknownNameError, load_plugins
+from smarl.config import ConfigError, typed_config
+from smarl.registry import UnknownNameError
 
 USAGE = "usage: smarl-eval <run folder or checkpoint> [episodes=N] [gif=PATH] [fps=F] [seed=S]"
 OPTIONS = {"episodes": int, "gif": str, "fps": float, "seed": int, "device": str}
@@ -78,7 +77,6 @@ def evaluate_checkpoint(
     """
     from smarl.runner import EVAL_SEED_OFFSET, evaluate, make_algo, make_env
 
-    load_plugins()
     checkpoint, state = find_checkpoint(path)
     cfg = typed_config(state["config"])
     if device is not None:

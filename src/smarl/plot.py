@@ -115,7 +115,7 @@ def roles_and_levels(folder: Path, config: Any) -> tuple[list[str], list[int]]:
         summary = json.loads(summary_path.read_text())
         if "levels" in summary:
             return list(summary["roles"]), [int(x) for x in summary["levels"]]
-    from smarl.checkpoint import typed_config
+    from smarl.config import typed_config
     from smarl.runner import make_env
 
     spec = make_env(typed_config(config), 1).spec

@@ -56,6 +56,7 @@ class Registry(Generic[T]):
         return decorator
 
     def get(self, name: str) -> T:
+        load_plugins()
         try:
             return self._entries[name]
         except KeyError:
@@ -68,9 +69,11 @@ class Registry(Generic[T]):
         return self._configs.get(name)
 
     def names(self) -> list[str]:
+        load_plugins()
         return sorted(self._entries)
 
     def __contains__(self, name: object) -> bool:
+        load_plugins()
         return name in self._entries
 
     def build(self, name: str, *args: Any, **kwargs: Any) -> Any:
@@ -84,8 +87,18 @@ SCHEDULES: Registry[Any] = Registry("alpha schedule", group="schedule")
 BENCH_REFERENCES: Registry[Any] = Registry("benchmark reference")
 
 
+_plugins_loaded = False
+
+
 def load_plugins() -> None:
-    """Import every built-in plugin module so that it registers itself."""
+    """Import every built-in plugin module so that it registers itself (once).
+
+    The one place plugins are loaded: every registry lookup calls it, so no caller has to, and
+    :func:`smarl.config.register_schemas` calls it before Hydra composes a config."""
+    global _plugins_loaded
+    if _plugins_loaded:
+        return
+    _plugins_loaded = True  # first: the plugin modules below register while being imported
     import smarl.algos  # noqa: F401
     import smarl.envs  # noqa: F401
     import smarl.schedules  # noqa: F401

@@ -39,18 +39,16 @@ from smarl.algos.base import Algorithm, TrainContext
 from smarl.buffer import ReplayBuffer
 from smarl.checkpoint import (
     CHECKPOINT_DIR,
-    RESUME_FREE_KEYS,
     capture_rng,
     check_same_run,
-    config_container,
     load_latest,
     restore_rng,
     save_checkpoint,
 )
-from smarl.config import ConfigError
+from smarl.config import RESUME_FREE_KEYS, ConfigError, config_container
 from smarl.envs.base import BatchedEnv, Step
 from smarl.nstep import NStepWindow, StepRecord
-from smarl.registry import ALGOS, ENVS, load_plugins
+from smarl.registry import ALGOS, ENVS
 from smarl.schedules import make_schedule
 
 EVAL_SEED_OFFSET = 1_000_003  # evaluation episodes use their own, fixed random stream
@@ -104,9 +102,7 @@ def check_device(device: str) -> None:
     except RuntimeError as err:
         raise ConfigError(f"device={device!r} is not a torch device ({err})") from None
     if kind == "cuda" and not torch.cuda.is_available():
-        why = (
-            "this torch build has no CUDA" if torch.version.cuda is None else "no GPU is visible"
-        )
+        why = "this torch build has no CUDA" if torch.version.cuda is None else "no GPU is visible"
         raise ConfigError(f"device={device!r}: {why} (torch {torch.__version__}); use device=cpu")
     if kind == "cuda" and (index := torch.device(device).index) is not None:
         if index >= torch.cuda.device_count():
@@ -233,6 +229,20 @@ class MetricAccumulator:
         self.values = {key: list(stacked.unbind(0)) for key, stacked in state.items()}
 
 
+class RateMeter:
+    """Env steps and updates per second of wall time since the last :meth:`tick`."""
+
+    def __init__(self, env_steps: int, updates: int) -> None:
+        self.env_steps, self.updates, self.time = env_steps, updates, time.perf_counter()
+
+    def tick(self, env_steps: int, updates: int) -> tuple[float, float]:
+        now = time.perf_counter()
+        elapsed = max(now - self.time, 1e-9)
+        rates = (env_steps - self.env_steps) / elapsed, (updates - self.updates) / elapsed
+        self.env_steps, self.updates, self.time = env_steps, updates, now
+        return rates
+
+
 def _json_number(value: float) -> float | None:
     """JSON has no NaN: roles a diagnostic does not apply to (SMARL's L_f of a follower) -> null."""
     return None if math.isnan(value) else value
@@ -277,7 +287,6 @@ class Runner:
     """
 
     def __init__(self, cfg: DictConfig, run_dir: str | Path, resume: bool = False) -> None:
-        load_plugins()
         validate(cfg)
         self.cfg = cfg
         self.run_dir = Path(run_dir)
@@ -314,6 +323,7 @@ class Runner:
         self.final_eval: dict[str, Any] | None = None
         self.elapsed_s = 0.0  # training wall time of earlier segments (resumed runs)
         self.update_s = 0.0
+        self.eval_seed = int(cfg.seed) + EVAL_SEED_OFFSET
         self.resume = resume
         self.resumed_from: Path | None = None
         if resume:
@@ -473,19 +483,81 @@ class Runner:
                 row.obs, row.act, row.reward, row.next_obs, row.done, row.next_role, row.discount
             )
 
+    def collect(self) -> None:
+        """One rollout step of every env copy, stored in the replay buffer."""
+        cfg = self.cfg
+        obs = self.obs
+        self.algo.set_progress(self.env_steps)
+        self.algo.observe(obs)
+        if self.env_steps < cfg.warmup_steps and cfg.warmup_actions == "uniform":
+            actions = self.random_actions()
+        else:
+            actions = self.algo.act(obs, explore=True)
+        step = self.env.step(actions)
+        self.store(obs, actions, step)
+        self.episodes.add(step.reward, step.done)
+        self.obs = step.obs
+        self.env_steps += self.env.num_envs
+
+    def learn(self) -> None:
+        """The updates due at ``updates_per_step`` after warm-up (fractions carry over)."""
+        cfg = self.cfg
+        if self.env_steps < cfg.warmup_steps or len(self.buffer) < cfg.batch_size:
+            return
+        learn_steps = self.env_steps - max(int(cfg.warmup_steps), 0)
+        due = int(learn_steps * cfg.updates_per_step) - self.updates
+        t0 = time.perf_counter()
+        for _ in range(due):
+            self.metrics.add(self.algo.update(self.buffer.sample(int(cfg.batch_size))))
+            self.updates += 1
+        self.update_s += time.perf_counter() - t0
+
+    def periodic(self, writer: SummaryWriter, rate: RateMeter, bar: tqdm) -> None:
+        """Whatever is due at this step: the log window, an evaluation, a checkpoint. (The
+        final evaluation and checkpoint are :meth:`finish`'s.)"""
+        cfg, total = self.cfg, int(self.cfg.total_steps)
+        if self.env_steps >= self.next_log:
+            steps_per_s, updates_per_s = rate.tick(self.env_steps, self.updates)
+            writer.add_scalar("perf/env_steps_per_s", steps_per_s, self.env_steps)
+            writer.add_scalar("perf/updates_per_s", updates_per_s, self.env_steps)
+            postfix = self.write_log(writer)
+            if postfix is not None:
+                bar.set_postfix_str(postfix)
+            self.next_log += int(cfg.log_interval)
+        if self.next_eval is not None and self.next_eval <= self.env_steps < total:
+            self.log_eval(writer, evaluate(self.algo, self.eval_env, self.eval_seed))
+            self.next_eval += int(cfg.eval_interval)
+        if self.next_ckpt is not None and self.next_ckpt <= self.env_steps < total:
+            self.next_ckpt += int(cfg.checkpoint_interval)
+            self.save_checkpoint(writer)
+
+    def finish(self, writer: SummaryWriter, segment_start: float) -> dict[str, Any]:
+        """Final evaluation and checkpoint (unless a resumed final checkpoint has them), the
+        HParams summary; returns the evaluation."""
+        if self.final_eval is None:
+            if self.env_steps > self.last_log_step or self.metrics.values:
+                self.write_log(writer)  # the last, partial window
+            self.final_eval = evaluate(self.algo, self.eval_env, self.eval_seed)
+            self.log_eval(writer, self.final_eval)
+            self.elapsed_s += time.perf_counter() - segment_start
+            self.save_checkpoint(writer)
+        else:
+            self.elapsed_s += time.perf_counter() - segment_start
+        self.log_hparams(writer, self.final_eval)
+        writer.close()
+        return self.final_eval
+
     def train(self) -> dict[str, Any]:
+        """Collect, learn and do what is due until ``total_steps``; then finish and write
+        ``summary.json``."""
         cfg = self.cfg
         total = int(cfg.total_steps)
-        batch_envs = self.env.num_envs
-        eval_seed = int(cfg.seed) + EVAL_SEED_OFFSET
         show_progress = sys.stderr.isatty() if cfg.progress is None else bool(cfg.progress)
         # A resumed run drops the events a killed process wrote after its checkpoint.
         purge_step = self.env_steps + 1 if self.resume else None
         writer = SummaryWriter(log_dir=str(self.run_dir / "tb"), purge_step=purge_step)
-        steps_at_log, updates_at_log = self.env_steps, self.updates
-        time_at_log = time.perf_counter()
+        rate = RateMeter(self.env_steps, self.updates)
         started_unix = time.time()
-
         if self.obs is None:
             self.obs = self.env.reset(seed=int(cfg.seed))
         start = time.perf_counter()
@@ -497,64 +569,22 @@ class Runner:
             dynamic_ncols=True,
         )
         while self.env_steps < total:
-            obs = self.obs
-            self.algo.set_progress(self.env_steps)
-            self.algo.observe(obs)
-            if self.env_steps < cfg.warmup_steps and cfg.warmup_actions == "uniform":
-                actions = self.random_actions()
-            else:
-                actions = self.algo.act(obs, explore=True)
-            step = self.env.step(actions)
-            self.store(obs, actions, step)
-            self.episodes.add(step.reward, step.done)
-            self.obs = step.obs
-            self.env_steps += batch_envs
-            bar.update(batch_envs)
-
-            # Updates due at the configured rate (fractions carry over between iterations).
-            if self.env_steps >= cfg.warmup_steps and len(self.buffer) >= cfg.batch_size:
-                learn_steps = self.env_steps - max(int(cfg.warmup_steps), 0)
-                due = int(learn_steps * cfg.updates_per_step) - self.updates
-                t0 = time.perf_counter()
-                for _ in range(due):
-                    self.metrics.add(self.algo.update(self.buffer.sample(int(cfg.batch_size))))
-                    self.updates += 1
-                self.update_s += time.perf_counter() - t0
-
-            if self.env_steps >= self.next_log:
-                now = time.perf_counter()
-                elapsed = max(now - time_at_log, 1e-9)
-                steps_per_s = (self.env_steps - steps_at_log) / elapsed
-                writer.add_scalar("perf/env_steps_per_s", steps_per_s, self.env_steps)
-                updates_per_s = (self.updates - updates_at_log) / elapsed
-                writer.add_scalar("perf/updates_per_s", updates_per_s, self.env_steps)
-                steps_at_log, updates_at_log, time_at_log = self.env_steps, self.updates, now
-                postfix = self.write_log(writer)
-                if postfix is not None:
-                    bar.set_postfix_str(postfix)
-                self.next_log += int(cfg.log_interval)
-            if self.next_eval is not None and self.next_eval <= self.env_steps < total:
-                self.log_eval(writer, evaluate(self.algo, self.eval_env, eval_seed))
-                self.next_eval += int(cfg.eval_interval)
-            if self.next_ckpt is not None and self.next_ckpt <= self.env_steps < total:
-                self.next_ckpt += int(cfg.checkpoint_interval)
-                self.save_checkpoint(writer)
+            before = self.env_steps
+            self.collect()
+            bar.update(self.env_steps - before)
+            self.learn()
+            self.periodic(writer, rate, bar)
         bar.close()
+        final = self.finish(writer, start)
+        summary = self.summary(final, started_unix)
+        (self.run_dir / "summary.json").write_text(json.dumps(summary, indent=2))
+        return summary
 
-        if self.final_eval is None:  # not yet done (a resumed final checkpoint has it)
-            if self.env_steps > self.last_log_step or self.metrics.values:
-                self.write_log(writer)  # the last, partial window
-            self.final_eval = evaluate(self.algo, self.eval_env, eval_seed)
-            self.log_eval(writer, self.final_eval)
-            self.elapsed_s += time.perf_counter() - start
-            self.save_checkpoint(writer)
-        else:
-            self.elapsed_s += time.perf_counter() - start
-        final = self.final_eval
-        self.log_hparams(writer, final)
-        writer.close()
+    def summary(self, final: dict[str, Any], started_unix: float) -> dict[str, Any]:
+        """``summary.json``: what ran, how fast, the last losses and the final evaluation."""
+        cfg = self.cfg
         wall = max(self.elapsed_s, 1e-9)
-        summary = {
+        return {
             "algo": cfg.algo.name,
             "env": cfg.env.name,
             "seed": int(cfg.seed),
@@ -576,8 +606,6 @@ class Runner:
                 "resumed_from": None if self.resumed_from is None else str(self.resumed_from),
             },
         }
-        (self.run_dir / "summary.json").write_text(json.dumps(summary, indent=2))
-        return summary
 
 
 def train(cfg: DictConfig, run_dir: str | Path, resume: bool = False) -> dict[str, Any]:

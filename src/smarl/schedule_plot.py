@@ -14,7 +14,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
 from smarl.config import ScheduleConfig  # noqa: E402
-from smarl.registry import SCHEDULES, load_plugins  # noqa: E402
+from smarl.registry import SCHEDULES  # noqa: E402
 from smarl.schedules import make_schedule  # noqa: E402
 
 HORIZON = 10_000
@@ -22,7 +22,6 @@ HORIZON = 10_000
 
 def plot_schedules(path: str, static_alpha: float = 0.5) -> list[str]:
     """Draw every registered schedule into ``path``; returns the names drawn."""
-    load_plugins()
     steps = list(range(0, int(1.2 * HORIZON) + 1, HORIZON // 200))
     fig, ax = plt.subplots(figsize=(6.4, 4.0), dpi=120)
     names = SCHEDULES.names()

@@ -56,6 +56,13 @@ class Algorithm(ABC):
         produces, before it is acted on; e.g. for running observation statistics."""
         return None
 
+    def critic_estimates(self, batch: Batch) -> dict[str, Tensor]:
+        """What the critics make of stored rows, for ``smarl-diagnose``: ``target`` (the TD
+        targets ``y``, ``[B, N]``), ``q`` (``Q(x, a)`` on the stored actions, ``[N, B]``) and
+        ``q_next`` (the bootstrap values ``Q'(x', a')``, ``[N, B]`` in the role order of
+        ``t+1``). Algorithms without critics keep this default, which says so."""
+        raise NotImplementedError(f"{type(self).__name__} has no critics to diagnose")
+
     @abstractmethod
     def state_dict(self) -> dict[str, Any]: ...
 

@@ -434,6 +434,19 @@ class MADDPG(Algorithm):
         self.actor_opt.step()
 
     # ------------------------------------------------------------------ checkpoints
+    @torch.no_grad()
+    def critic_estimates(self, batch: Batch) -> dict[str, Tensor]:
+        """See :meth:`Algorithm.critic_estimates`; ``batch`` holds raw observations."""
+        batch = Batch(**{**vars(batch), "obs": self.normalise_obs(batch.obs)})
+        target = self.critic_target(batch)
+        q = self.critic_values(self.critic, batch.obs, self.joint_actions([batch.act] * self.n))
+        next_obs = self.normalise_obs(reorder_to_next_roles(batch.next_obs, batch.next_role))
+        next_actions = self.target_actions(next_obs)
+        heads = self.critic_heads(
+            self.target_critic, next_obs, self.joint_actions([next_actions] * self.n)
+        )
+        return {"target": target, "q": q, "q_next": heads.amin(dim=0)}
+
     def state_dict(self) -> dict[str, Any]:
         return {
             "actors": self.actors.state_dict(),
