@@ -1,15 +1,19 @@
 """M3DDPG (SPEC 4; thesis eq. 2.9, 2.10): the worst-case perturbation checked by hand."""
 
+from dataclasses import dataclass
+
 import pytest
 import torch
 from conftest import SHORT_RUN, make_algo, make_spec, random_batch
 from torch.func import functional_call
 
+from smarl.algos.base import TrainContext
 from smarl.algos.m3ddpg import perturbation_rates
 from smarl.config import ConfigError
 from smarl.envs.base import EnvSpec
 from smarl.registry import ENVS
 from smarl.runner import train
+from smarl.schedules import StaticConfig, make_schedule
 
 pytestmark = pytest.mark.usefixtures("one_thread")
 
@@ -283,3 +287,26 @@ def test_m3ddpg_on_the_market_reaches_the_minimax_fixed_point(compose, tmp_path,
     quantities = train(cfg, tmp_path)["eval"]["info"]["quantities"]
     expected = minimax_cournot(2, 120.0, 12.0, 150.0, 0.2)
     assert quantities == pytest.approx([expected] * 2, rel=0.05), quantities
+
+
+def test_smarl_with_m3ddpg_perturbation_is_refused():
+    """SMARL's actor update never applies M3DDPG's hook, so a class mixing them is refused."""
+    from smarl.algos.m3ddpg import M3DDPG, M3ddpgConfig
+    from smarl.algos.smarl import SMARL, SmarlConfig
+
+    class RobustSMARL(SMARL, M3DDPG):
+        pass
+
+    @dataclass
+    class RobustConfig(SmarlConfig, M3ddpgConfig):
+        pass
+
+    spec = EnvSpec(obs_dims=(3, 3), act_dims=(1, 1), levels=(0, 1), episode_length=1)
+    ctx = TrainContext(
+        spec=spec,
+        total_steps=10,
+        device=torch.device("cpu"),
+        schedule=make_schedule(StaticConfig(alpha=1.0), total_steps=10),
+    )
+    with pytest.raises(ConfigError, match="SMARL does not combine with M3DDPG"):
+        RobustSMARL(RobustConfig(name="robust"), ctx)

@@ -79,6 +79,14 @@ class SMARL(MADDPG):
     def __init__(self, cfg: Any, ctx: TrainContext) -> None:
         if ctx.schedule is None:
             raise ConfigError("smarl needs an alpha schedule (the `schedule` config group)")
+        if type(self).adversarial_joint is not MADDPG.adversarial_joint:
+            # SMARL's actor update (eq. 3.7) evaluates the response cascade, not the buffer's
+            # follower actions, and has no worst-case step: an M3DDPG perturbation would reach
+            # the critic target only. Refuse the mixture rather than train half of it.
+            raise ConfigError(
+                f"{type(self).__name__}: SMARL does not combine with M3DDPG's adversarial "
+                "perturbation (its actor update never applies it); use algo=smarl or algo=m3ddpg"
+            )
         self.scale = FollowerScale(cfg.follower_scale)
         self.norm = FollowerNorm(cfg.follower_norm)
         super().__init__(cfg, ctx)
