@@ -9,9 +9,9 @@ import torch
 
 from smarl.algos.base import TrainContext
 from smarl.buffer import Batch
-from smarl.config import ScheduleConfig
+from smarl.config import CriticConfig, ModelConfig, ScheduleConfig
 from smarl.envs.base import EnvSpec
-from smarl.registry import ALGOS, load_plugins
+from smarl.registry import ALGOS, EXPLORATIONS, load_plugins
 from smarl.schedules import StaticConfig, make_schedule
 
 load_plugins()
@@ -42,7 +42,16 @@ def make_spec(
 
 
 def make_algo(name: str, spec: EnvSpec, schedule: ScheduleConfig | None = None, **overrides):
-    """An algorithm with its default config (plus ``overrides``) for ``spec``."""
+    """An algorithm with its default config (plus ``overrides``) for ``spec``. ``model`` and
+    ``critic`` may be given as dicts of their fields, ``exploration`` as a strategy name with
+    its fields in ``exploration_settings``."""
+    for key, schema in (("model", ModelConfig), ("critic", CriticConfig)):
+        if isinstance(overrides.get(key), dict):
+            overrides[key] = schema(**overrides[key])
+    settings = overrides.pop("exploration_settings", {})
+    if isinstance(overrides.get("exploration"), str) or settings:
+        strategy = overrides.get("exploration") or "gaussian"
+        overrides["exploration"] = EXPLORATIONS.config(strategy)(**settings)
     cfg = ALGOS.config(name)(**overrides)
     sched = make_schedule(schedule or StaticConfig(alpha=1.0), total_steps=1000)
     ctx = TrainContext(spec=spec, total_steps=1000, device=torch.device("cpu"), schedule=sched)

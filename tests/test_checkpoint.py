@@ -7,6 +7,8 @@ import json
 import os
 import pickle
 import random
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -170,6 +172,28 @@ def test_saved_config_comes_back_typed(compose):
     with pytest.raises(CheckpointError, match=r"differs in: seed"):
         check_same_run(container, {**container, "seed": 7}, Path("x.pt"))
     check_same_run(container, {**container, "progress": True}, Path("x.pt"))  # allowed
+
+
+def test_a_run_from_before_the_config_split_is_refused_in_one_line(compose, tmp_path):
+    """smarl <= 0.1.0 saved a flat algo config (algo.actor_hidden, algo.noise_std, ...)."""
+    container = config_container(compose(["algo=maddpg"]))
+    flat = {k: v for k, v in container["algo"].items() if k not in ("model", "critic")}
+    flat.update(actor_hidden=[64, 64], twin_critics=False, exploration="gaussian", noise_std=0.3)
+    old = {**container, "algo": flat}
+    with pytest.raises(ConfigError, match=r"from smarl before algo.model/critic/exploration"):
+        typed_config(old)
+    run_dir = tmp_path / "old_run"
+    (run_dir / ".hydra").mkdir(parents=True)
+    (run_dir / ".hydra" / "config.yaml").write_text(OmegaConf.to_yaml(old))
+    done = subprocess.run(
+        [sys.executable, "-m", "smarl.cli", f"resume={run_dir}"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert done.returncode != 0 and "Traceback" not in done.stderr
+    lines = done.stderr.strip().splitlines()
+    assert len(lines) == 1 and "algo.actor_hidden" in lines[0], done.stderr
 
 
 def test_a_setting_added_since_the_checkpoint_compares_at_its_default(compose):

@@ -14,7 +14,7 @@ from smarl.runner import train
 @pytest.mark.parametrize(
     "overrides",
     [
-        ["env=highway_easy", "algo=smarl", "n_step=3", "num_envs=16", "algo.twin_critics=true"],
+        ["env=highway_easy", "algo=smarl", "n_step=3", "num_envs=16", "algo.critic.twin=true"],
         ["env=market", "algo=maddpg"],
     ],
     ids=["highway", "market"],

@@ -165,7 +165,11 @@ def test_critic_target_uses_the_roles_at_t_plus_1(
     collect(env, buffer)
     torch.manual_seed(0)  # the networks' initialisation
     algo = make_algo(
-        algo_name, env.spec, actor_hidden=[16], critic_hidden=[16], gamma=0.9, obs_norm=obs_norm
+        algo_name,
+        env.spec,
+        model={"actor_hidden": [16], "critic_hidden": [16]},
+        gamma=0.9,
+        obs_norm=obs_norm,
     )
     if obs_norm:  # role statistics that differ between the roles (leader vs follower views)
         algo.observe(buffer.gather(torch.arange(len(buffer))).obs)
@@ -215,8 +219,8 @@ FAST = [
     "eval_episodes=2",
     "log_interval=128",
     "progress=false",
-    "algo.actor_hidden=[32,32]",
-    "algo.critic_hidden=[32,32]",
+    "algo.model.actor_hidden=[32,32]",
+    "algo.model.critic_hidden=[32,32]",
 ]
 
 
@@ -258,17 +262,19 @@ def test_highway_experiment_config(compose) -> None:
     command line win over the experiment's."""
     cfg = compose(["+experiment=highway"])
     assert (cfg.algo.name, cfg.env.name, cfg.schedule.name) == ("maddpg", "highway_easy", "linear")
-    assert list(cfg.algo.actor_hidden) == [128] * 2 and list(cfg.algo.critic_hidden) == [128] * 2
-    assert (cfg.algo.activation, cfg.algo.gamma, cfg.algo.tau) == ("relu", 0.99, 0.01)
+    model = cfg.algo.model
+    assert list(model.actor_hidden) == [128] * 2 and list(model.critic_hidden) == [128] * 2
+    assert (model.activation, cfg.algo.gamma, cfg.algo.tau) == ("relu", 0.99, 0.01)
     assert (cfg.algo.actor_lr, cfg.algo.critic_lr, cfg.algo.lr_final) == (1e-4, 1e-3, 1.0)
-    assert (cfg.algo.noise_std, cfg.algo.noise_std_final, cfg.updates_per_step) == (0.15, 0.02, 0.5)
-    assert (cfg.n_step, cfg.algo.target_noise, cfg.algo.twin_critics) == (5, 0.2, False)
-    assert cfg.algo.bound_bootstrap and cfg.env.observe_heading
+    noise = cfg.algo.exploration
+    assert (noise.std, noise.std_final, cfg.updates_per_step) == (0.15, 0.02, 0.5)
+    assert (cfg.n_step, cfg.algo.critic.target_noise, cfg.algo.critic.twin) == (5, 0.2, False)
+    assert cfg.algo.critic.bound_bootstrap and cfg.env.observe_heading
     assert (cfg.env.action_mode, cfg.warmup_actions) == ("direct", "policy")
     assert list(cfg.algo.noise_scale) == [1.0, 0.1]
     assert cfg.total_steps == 100_000 and cfg.buffer_size >= cfg.total_steps
     validate(cfg)
     cfg = compose(["+experiment=highway", "algo=smarl", "env=highway_hard", "total_steps=123"])
     assert (cfg.algo.name, cfg.env.name, cfg.total_steps) == ("smarl", "highway_hard", 123)
-    assert cfg.env.obstacle_offset == 0.65 and list(cfg.algo.actor_hidden) == [128] * 2
+    assert cfg.env.obstacle_offset == 0.65 and list(cfg.algo.model.actor_hidden) == [128] * 2
     assert cfg.algo.follower_norm == "unit"  # SMARL's own keys come from algo/smarl.yaml

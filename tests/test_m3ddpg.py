@@ -92,7 +92,7 @@ def test_rates_follow_teams():
 def test_perturbation_on_a_linear_critic_by_hand():
     """Q_i = w_i . [x, a] + c: grad_aj Q_i = w_i's rows of a_j, the same for every sample."""
     spec = three_roles()
-    algo = make_algo("m3ddpg", spec, critic_hidden=[], adv_eps=0.3, adv_eps_s=0.07)
+    algo = make_algo("m3ddpg", spec, model={"critic_hidden": []}, adv_eps=0.3, adv_eps_s=0.07)
     batch = random_batch(spec, size=5)
     joint = algo.joint_actions([batch.act] * 3)
     eps = algo.perturbation(algo.critic, batch.obs, joint)
@@ -129,7 +129,7 @@ def test_perturbation_per_sample_on_a_nonlinear_critic():
     spec = three_roles()
     batch = random_batch(spec, size=7, seed=1, dtype=torch.float64)
     for rate in (1e-3, 1e-4):  # the same critic (same seed) at two rates
-        algo = built("m3ddpg", spec, activation="tanh", adv_eps=rate, adv_eps_s=rate / 4)
+        algo = built("m3ddpg", spec, model={"activation": "tanh"}, adv_eps=rate, adv_eps_s=rate / 4)
         algo.critic.double()
         joint = algo.joint_actions([batch.act] * 3)
         eps = algo.perturbation(algo.critic, batch.obs, joint)
@@ -146,7 +146,7 @@ def test_perturbation_per_sample_on_a_nonlinear_critic():
 
 def test_perturbed_actions_are_clipped_and_own_action_kept_live():
     spec = make_spec([0, 0], obs_dims=[1, 1], act_dims=[1, 1])
-    algo = make_algo("m3ddpg", spec, critic_hidden=[], adv_eps=0.5)
+    algo = make_algo("m3ddpg", spec, model={"critic_hidden": []}, adv_eps=0.5)
     with torch.no_grad():  # Q_i = -a_0 - a_1 for both: the worst case raises the other's action
         algo.critic.net[0].weight.zero_()
         algo.critic.net[0].weight[:, 2:, 0] = -1.0
@@ -165,7 +165,12 @@ def test_actor_loss_and_gradient_use_the_perturbed_q():
     """eq. 2.9 with the perturbation a constant: d/dtheta_i -mean Q_i(x, a*_-i, mu_i(o_i))."""
     spec = three_roles()
     algo = make_algo(
-        "m3ddpg", spec, activation="tanh", adv_eps=0.2, adv_eps_s=0.05, actor_preact_reg=0.0
+        "m3ddpg",
+        spec,
+        model={"activation": "tanh"},
+        adv_eps=0.2,
+        adv_eps_s=0.05,
+        actor_preact_reg=0.0,
     )
     batch = random_batch(spec, size=6, seed=2)
     grads, metrics = algo.actor_gradients(batch)
@@ -189,7 +194,9 @@ def test_actor_loss_and_gradient_use_the_perturbed_q():
 def test_critic_target_uses_perturbed_target_actions():
     """eq. 2.10: y_i = r_i + gamma (1-done) Q'_i(x', a'*_-i, a'_i), eps from the target critic."""
     spec = three_roles()
-    algo = make_algo("m3ddpg", spec, activation="tanh", gamma=0.9, adv_eps=0.3, adv_eps_s=0.1)
+    algo = make_algo(
+        "m3ddpg", spec, model={"activation": "tanh"}, gamma=0.9, adv_eps=0.3, adv_eps_s=0.1
+    )
     with torch.no_grad():  # make the target networks differ from the live ones
         for p in algo.target_critic.parameters():
             p.add_(0.3 * torch.randn_like(p))
@@ -277,8 +284,8 @@ def test_m3ddpg_on_the_market_reaches_the_minimax_fixed_point(compose, tmp_path,
         [
             "algo=m3ddpg",
             "algo.adv_eps=0.2",
-            "algo.activation=elu",
-            "algo.critic_hidden=[64,64]",
+            "algo.model.activation=elu",
+            "algo.model.critic_hidden=[64,64]",
             "total_steps=20000",
             f"seed={seed}",
             "progress=false",

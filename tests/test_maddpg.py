@@ -5,6 +5,7 @@ from dataclasses import replace
 import pytest
 import torch
 from conftest import make_algo, make_spec, random_batch
+from hydra.errors import ConfigCompositionException
 
 from smarl.algos.maddpg import reorder_to_next_roles
 from smarl.config import ConfigError
@@ -13,7 +14,7 @@ from smarl.config import ConfigError
 def linear_maddpg(spec, **kw):
     """Actors a = tanh(W o + b) and critics Q = w . [x, a] + c (no hidden layers)."""
     kw.setdefault("actor_preact_reg", 0.0)
-    return make_algo("maddpg", spec, actor_hidden=[], critic_hidden=[], **kw)
+    return make_algo("maddpg", spec, model={"actor_hidden": [], "critic_hidden": []}, **kw)
 
 
 def target_critic_input_by_hand(algo, batch):
@@ -122,7 +123,7 @@ def test_learning_rates_decay_linearly_to_lr_final():
 
 def test_twin_critics_bootstrap_from_the_smaller_head():
     spec = make_spec([0, 0], obs_dims=[2, 3], act_dims=[1, 2])
-    algo = linear_maddpg(spec, gamma=0.9, twin_critics=True)
+    algo = linear_maddpg(spec, gamma=0.9, critic={"twin": True})
     assert algo.critic.members == 4  # member h * N + i
     batch = random_batch(spec, size=5)
     y = algo.critic_target(batch)
@@ -149,7 +150,9 @@ def test_huber_critic_loss_by_hand():
     """Quadratic within delta of the target, linear beyond; each row's gradient bounded."""
     spec = make_spec([0, 0], obs_dims=[2, 3], act_dims=[1, 2])
     torch.manual_seed(0)
-    algo = linear_maddpg(spec, gamma=0.9, critic_loss="huber", huber_delta=0.5, grad_clip=0.0)
+    algo = linear_maddpg(
+        spec, gamma=0.9, critic={"loss": "huber", "huber_delta": 0.5}, grad_clip=0.0
+    )
     batch = random_batch(spec, size=16)
     batch.reward[:4] -= 250.0  # a few rare, large rewards (crashes)
     target = algo.critic_target(batch)
@@ -165,16 +168,17 @@ def test_huber_critic_loss_by_hand():
     torch.testing.assert_close(bias_grad, error.clamp(-0.5, 0.5).mean(0))
 
 
-def test_unknown_critic_loss_is_refused():
-    with pytest.raises(ConfigError, match="valid losses are mse, huber"):
-        make_algo("maddpg", make_spec([0, 0]), critic_loss="l1")
+def test_unknown_critic_loss_is_refused(compose):
+    with pytest.raises(ConfigCompositionException) as err:
+        compose(["algo.critic.loss=l1"])  # an Enum: Hydra names the valid values
+    assert "mse, huber" in str(err.value.__cause__)
 
 
 def test_bound_bootstrap_clips_q_next_to_the_return_range():
     """Rewards in [-250, 0] and gamma 0.9: every Q' is clipped into [-2500, 0]."""
     base = make_spec([0, 0], obs_dims=[2, 3], act_dims=[1, 2])
     spec = replace(base, reward_bounds=(-250.0, 0.0))
-    algo = linear_maddpg(spec, gamma=0.9, bound_bootstrap=True)
+    algo = linear_maddpg(spec, gamma=0.9, critic={"bound_bootstrap": True})
     assert algo.bootstrap_bounds == pytest.approx((-2500.0, 0.0))
     layer = algo.target_critic.net[0]
     with torch.no_grad():
@@ -186,24 +190,26 @@ def test_bound_bootstrap_clips_q_next_to_the_return_range():
     torch.testing.assert_close(y[:, 0], batch.reward[:, 0] + 0.9 * not_done[:, 0] * 0.0)
     torch.testing.assert_close(y[:, 1], batch.reward[:, 1] - 0.9 * not_done[:, 1] * 2500.0)
     with pytest.raises(ConfigError, match="declares its reward bounds"):
-        linear_maddpg(base, bound_bootstrap=True)
+        linear_maddpg(base, critic={"bound_bootstrap": True})
     with pytest.raises(ConfigError, match="needs gamma < 1"):
-        linear_maddpg(spec, bound_bootstrap=True, gamma=1.0)
+        linear_maddpg(spec, critic={"bound_bootstrap": True}, gamma=1.0)
 
 
 def test_actor_final_init_starts_the_policies_near_zero_actions():
     spec = make_spec([0, 0], obs_dims=[6, 6], act_dims=[2, 2])
-    algo = make_algo("maddpg", spec, actor_final_init=3e-3, actor_hidden=[64, 64])
+    algo = make_algo("maddpg", spec, model={"actor_final_init": 3e-3})
     for actor in algo.actors:
         out = actor.net[-1]
         assert out.weight.abs().max() <= 3e-3 and out.bias.abs().max() <= 3e-3
         assert out.weight.std() > 1e-3  # drawn, not zeroed
         actions = actor(torch.randn(1000, 6))
         assert actions.abs().max() < 0.05  # 64 hidden units of O(1) times weights of 3e-3
-    default = make_algo("maddpg", spec, actor_hidden=[64, 64])
+    default = make_algo("maddpg", spec)
     assert default.actors[0].net[-1].weight.abs().max() > 0.1  # PyTorch's U(+-1/sqrt(64))
 
 
 def test_non_positive_actor_final_init_is_refused():
-    with pytest.raises(ConfigError, match="algo.actor_final_init must be > 0 or null, got 0.0"):
-        make_algo("maddpg", make_spec([0, 0]), actor_final_init=0.0)
+    with pytest.raises(
+        ConfigError, match="algo.model.actor_final_init must be > 0 or null, got 0.0"
+    ):
+        make_algo("maddpg", make_spec([0, 0]), model={"actor_final_init": 0.0})

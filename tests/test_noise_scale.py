@@ -16,13 +16,13 @@ class Constant(torch.nn.Module):
 @pytest.mark.parametrize("exploration", ["gaussian", "ou"])
 def test_action_noise_is_scaled_per_dimension(exploration):
     spec = make_spec([0, 0], act_dims=[2, 2])
-    plain = make_algo("maddpg", spec, exploration=exploration, noise_std=0.1, noise_std_final=0.1)
+    settings = {"std": 0.1, "std_final": 0.1}
+    plain = make_algo("maddpg", spec, exploration=exploration, exploration_settings=settings)
     scaled = make_algo(
         "maddpg",
         spec,
         exploration=exploration,
-        noise_std=0.1,
-        noise_std_final=0.1,
+        exploration_settings=settings,
         noise_scale=[0.5, 0.0],
     )
     x = torch.zeros(50_000, 3)
@@ -37,7 +37,10 @@ def test_action_noise_is_scaled_per_dimension(exploration):
 def test_target_smoothing_noise_and_clip_are_scaled():
     spec = make_spec([0, 0], act_dims=[2, 2])
     algo = make_algo(
-        "maddpg", spec, target_noise=10.0, target_noise_clip=0.4, noise_scale=[0.25, 1.0]
+        "maddpg",
+        spec,
+        critic={"target_noise": 10.0, "target_noise_clip": 0.4},
+        noise_scale=[0.25, 1.0],
     )
     step = algo.smooth_target_action(torch.zeros(2000, 2))
     # std 10: nearly every draw is clipped, at 0.4 * 0.25 on the first dimension, 0.4 on the other

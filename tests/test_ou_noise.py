@@ -1,4 +1,4 @@
-"""Ornstein-Uhlenbeck action noise (algo.exploration=ou): the process's stationary std and
+"""Ornstein-Uhlenbeck action noise (algo/exploration=ou): the process's stationary std and
 autocorrelation, clipping, annealing, per-role state and the checkpoint round trip."""
 
 import math
@@ -42,19 +42,20 @@ def test_actions_are_clipped_and_roles_have_their_own_state():
 
 def test_sigma_anneals_and_the_state_survives_a_checkpoint():
     spec = make_spec([0, 0])
-    algo = make_algo("maddpg", spec, exploration="ou", noise_std=0.4, noise_std_final=0.1)
+    settings = {"std": 0.4, "std_final": 0.1}
+    algo = make_algo("maddpg", spec, exploration="ou", exploration_settings=settings)
     obs = [torch.randn(8, 3), torch.randn(8, 3)]
     algo.act(obs, explore=True)
     algo.set_progress(250)  # half way through the anneal (total 1000, anneal 0.5)
     assert algo.exploration.sigma == pytest.approx(0.25)
     state = algo.state_dict()
     expected = algo.act(obs, explore=True)
-    restored = make_algo("maddpg", spec, exploration="ou", noise_std=0.4, noise_std_final=0.1)
+    restored = make_algo("maddpg", spec, exploration="ou", exploration_settings=settings)
     restored.load_state_dict(state)
     for a, b in zip(restored.act(obs, explore=True), expected, strict=True):
         torch.testing.assert_close(a, b)
 
 
 def test_invalid_theta_is_refused():
-    with pytest.raises(ConfigError, match="ou_theta must be in"):
-        make_algo("maddpg", make_spec([0, 0]), exploration="ou", ou_theta=0.0)
+    with pytest.raises(ConfigError, match=r"algo.exploration \(ou\): theta must be in"):
+        make_algo("maddpg", make_spec([0, 0]), exploration="ou", exploration_settings={"theta": 0})

@@ -8,9 +8,9 @@ from torch.func import functional_call
 
 from smarl.algos.base import TrainContext
 from smarl.config import ConfigError
-from smarl.exploration import AdaptiveParameterNoise, action_distance
+from smarl.exploration import AdaptiveParameterNoise, ParamNoiseConfig, action_distance
 from smarl.nets import Actor
-from smarl.registry import ALGOS
+from smarl.registry import ALGOS, UnknownNameError
 from smarl.runner import train
 
 pytestmark = pytest.mark.usefixtures("one_thread")
@@ -140,7 +140,7 @@ def test_generator_is_seeded_from_the_run_seed_and_saved():
     def first_xi(seed: int) -> torch.Tensor:
         torch.manual_seed(0)  # same networks; only the run seed differs
         ctx = TrainContext(spec=spec, total_steps=100, device=torch.device("cpu"), seed=seed)
-        algo = ALGOS.build("maddpg", ALGOS.config("maddpg")(exploration="param_noise"), ctx)
+        algo = ALGOS.build("maddpg", ALGOS.config("maddpg")(exploration=ParamNoiseConfig()), ctx)
         algo.act([torch.ones(4, 3)] * 2, explore=True)
         assert "generator" in algo.state_dict()["exploration"]
         return algo.exploration.xi[0]["net.0.weight"]
@@ -152,21 +152,24 @@ def test_generator_is_seeded_from_the_run_seed_and_saved():
 @pytest.mark.parametrize(
     ("key", "value", "message"),
     [
-        ("param_noise_adapt", 1.0, "adaptation factor must be > 1"),
-        ("param_noise_target", 0.0, "target_distance > 0"),
-        ("param_noise_interval", -2, "resample interval must be >= 1"),
-        ("param_noise_groups", -1, "groups must be >= 0"),
+        ("adapt", 1.0, "adaptation factor must be > 1"),
+        ("target", 0.0, "target_distance > 0"),
+        ("interval", -2, "resample interval must be >= 1"),
+        ("groups", -1, "groups must be >= 0"),
     ],
 )
 def test_bad_settings_fail_clearly(key, value, message):
     with pytest.raises(ConfigError, match=message):
-        make_algo("maddpg", make_spec([0, 0]), exploration="param_noise", **{key: value})
-    with pytest.raises(ConfigError, match="valid: gaussian, ou, param_noise"):
+        settings = {key: value}
+        make_algo(
+            "maddpg", make_spec([0, 0]), exploration="param_noise", exploration_settings=settings
+        )
+    with pytest.raises(UnknownNameError, match="registered: gaussian, ou, param_noise"):
         make_algo("maddpg", make_spec([0, 0]), exploration="boltzmann")
 
 
 def test_param_noise_trains_end_to_end_on_the_market(compose, tmp_path):
-    cfg = compose(["algo=smarl", "algo.exploration=param_noise", *SHORT_RUN])
+    cfg = compose(["algo=smarl", "algo/exploration=param_noise", *SHORT_RUN])
     summary = train(cfg, tmp_path)
     assert summary["updates"] > 0
     state = torch.load(next((tmp_path / "checkpoints").glob("*.pt")), weights_only=True)

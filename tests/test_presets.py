@@ -26,8 +26,9 @@ def test_particle_preset_applies_to_every_algorithm(compose, algo: str) -> None:
     cfg = compose([f"algo={algo}", "env=predator_prey"])
     assert cfg.algo.name == algo and cfg.env.name == "predator_prey"
     assert cfg.batch_size == 1440 and cfg.algo.gamma == 0.99  # thesis (SPEC 6)
-    assert list(cfg.algo.actor_hidden) == [128, 128] and cfg.algo.activation == "relu"
-    assert cfg.algo.exploration == "param_noise" and cfg.algo.obs_norm
+    model = cfg.algo.model
+    assert list(model.actor_hidden) == [128, 128] and model.activation == "relu"
+    assert cfg.algo.exploration.name == "param_noise" and cfg.algo.obs_norm
 
 
 def test_market_keeps_the_root_defaults(compose) -> None:

@@ -1,8 +1,7 @@
-
 import pytest
 
 from smarl.cli import CONF_DIR as CONF  # the config shipped in the package
-from smarl.registry import ALGOS, ENVS, SCHEDULES, Registry, UnknownNameError
+from smarl.registry import ALGOS, ENVS, EXPLORATIONS, SCHEDULES, Registry, UnknownNameError
 
 
 def test_unknown_name_lists_registered_names():
@@ -22,14 +21,18 @@ def test_duplicate_registration_is_refused():
 
 
 @pytest.mark.parametrize(
-    ("registry", "group"), [(ALGOS, "algo"), (ENVS, "env"), (SCHEDULES, "schedule")]
+    ("registry", "group"),
+    [
+        (ALGOS, "algo"),
+        (ENVS, "env"),
+        (SCHEDULES, "schedule"),
+        (EXPLORATIONS, "algo/exploration"),
+    ],
 )
 def test_registered_names_and_config_files_match(registry, group):
-    """Every plugin has a YAML file in its group and every YAML file names a plugin."""
+    """Every plugin has a YAML file in its group, named after it and typed by its schema, and
+    every YAML file is a plugin's."""
     files = {p.stem: p for p in (CONF / group).glob("*.yaml")}
-    names_in_files = set()
-    for path in files.values():
-        line = next(ln for ln in path.read_text().splitlines() if ln.startswith("name:"))
-        names_in_files.add(line.split(":", 1)[1].split("#")[0].strip())
-    assert names_in_files <= set(registry.names()), "a config file names an unregistered plugin"
-    assert set(registry.names()) <= names_in_files, "a registered plugin has no config file"
+    assert set(files) == set(registry.names())
+    for name, path in files.items():
+        assert f"- /schema/{group}/{name}@_here_" in path.read_text(), path

@@ -26,8 +26,7 @@ def build(alpha: float, scale: str, norm: str, levels=LEVELS, seed: int = 0):
         "smarl",
         spec,
         StaticConfig(alpha=alpha),
-        actor_hidden=[5],
-        critic_hidden=[6],
+        model={"actor_hidden": [5], "critic_hidden": [6]},
         follower_scale=scale,
         follower_norm=norm,
         actor_preact_reg=0.0,  # compared with the bare composed Q below

@@ -1,5 +1,5 @@
-"""TD3's target policy smoothing and delayed policy updates (``algo.target_noise``,
-``algo.policy_delay``), checked by hand on linear networks."""
+"""TD3's target policy smoothing and delayed policy updates (``algo.critic.target_noise``,
+``algo.critic.policy_delay``), checked by hand on linear networks."""
 
 import pytest
 import torch
@@ -10,18 +10,21 @@ from smarl.config import ConfigError
 
 def linear(name, spec, **kw):
     """Actors a = tanh(W o + b) and critics Q = w . [x, a] + c (no hidden layers)."""
-    return make_algo(name, spec, actor_hidden=[], critic_hidden=[], actor_preact_reg=0.0, **kw)
+    model = {"actor_hidden": [], "critic_hidden": []}
+    return make_algo(name, spec, model=model, actor_preact_reg=0.0, **kw)
 
 
 def replay_noise(algo, shapes):
     """The smoothing noise the algorithm will draw next, for actions of the given shapes."""
     g = torch.Generator().manual_seed(0)
     g.set_state(algo.target_noise_rng.get_state())
-    return [torch.randn(shape, generator=g) * algo.cfg.target_noise for shape in shapes]
+    return [torch.randn(shape, generator=g) * algo.cfg.critic.target_noise for shape in shapes]
 
 
 def test_smoothing_noise_is_clipped_then_the_action_clamped():
-    algo = linear("maddpg", make_spec([0, 0]), target_noise=10.0, target_noise_clip=0.3)
+    algo = linear(
+        "maddpg", make_spec([0, 0]), critic={"target_noise": 10.0, "target_noise_clip": 0.3}
+    )
     action = torch.tensor([[0.0, 0.9], [-0.95, 0.5]]).repeat(500, 1)
     smoothed = algo.smooth_target_action(action.clone())
     step = smoothed - action
@@ -33,7 +36,9 @@ def test_smoothing_noise_is_clipped_then_the_action_clamped():
 
 
 def test_smoothing_noise_has_the_configured_std():
-    algo = linear("maddpg", make_spec([0, 0]), target_noise=0.1, target_noise_clip=10.0)
+    algo = linear(
+        "maddpg", make_spec([0, 0]), critic={"target_noise": 0.1, "target_noise_clip": 10.0}
+    )
     noise = algo.smooth_target_action(torch.zeros(200_000, 1))
     assert noise.mean().item() == pytest.approx(0.0, abs=1e-3)
     assert noise.std().item() == pytest.approx(0.1, rel=0.01)
@@ -41,7 +46,9 @@ def test_smoothing_noise_has_the_configured_std():
 
 def test_critic_target_with_smoothing_by_hand():
     spec = make_spec([0, 0], obs_dims=[2, 3], act_dims=[1, 2])
-    algo = linear("maddpg", spec, gamma=0.9, target_noise=0.4, target_noise_clip=0.25)
+    algo = linear(
+        "maddpg", spec, gamma=0.9, critic={"target_noise": 0.4, "target_noise_clip": 0.25}
+    )
     batch = random_batch(spec, size=64)
     noise = replay_noise(algo, [(64, 1), (64, 2)])  # the flat cascade draws role 0 first
     y = algo.critic_target(batch)
@@ -56,17 +63,17 @@ def test_critic_target_with_smoothing_by_hand():
         expected = batch.reward[:, i] + 0.9 * (1 - batch.done[:, i]) * q_next
         torch.testing.assert_close(y[:, i], expected)
     # and without smoothing the target differs (the noise is not a no-op)
-    plain = algo.cfg.target_noise
-    algo.cfg.target_noise = 0.0
+    plain = algo.cfg.critic.target_noise
+    algo.cfg.critic.target_noise = 0.0
     assert not torch.allclose(algo.critic_target(batch), y)
-    algo.cfg.target_noise = plain
+    algo.cfg.critic.target_noise = plain
 
 
 def test_smarl_followers_respond_to_the_smoothed_leader_action():
     """SMARL's target cascade: the follower's target policy sees the leader's target action
     after smoothing, as followers see the leader's executed (noisy) action when acting."""
     spec = make_spec([0, 1], obs_dims=[2, 2], act_dims=[1, 1])
-    algo = linear("smarl", spec, target_noise=0.3, target_noise_clip=0.5)
+    algo = linear("smarl", spec, critic={"target_noise": 0.3, "target_noise_clip": 0.5})
     next_obs = [torch.randn(32, 2), torch.randn(32, 2)]
     noise = replay_noise(algo, [(32, 1), (32, 1)])
     leader, follower = algo.target_actions(next_obs)
@@ -83,7 +90,7 @@ def test_smarl_followers_respond_to_the_smoothed_leader_action():
 
 def test_policy_delay_moves_actors_and_targets_every_second_update():
     spec = make_spec([0, 0])
-    algo = make_algo("maddpg", spec, policy_delay=2, tau=0.5)
+    algo = make_algo("maddpg", spec, critic={"policy_delay": 2}, tau=0.5)
 
     def snapshot():
         return [
@@ -102,12 +109,12 @@ def test_policy_delay_moves_actors_and_targets_every_second_update():
 
 def test_smoothing_noise_stream_is_in_the_checkpoint():
     spec = make_spec([0, 0])
-    algo = make_algo("maddpg", spec, target_noise=0.2)
+    algo = make_algo("maddpg", spec, critic={"target_noise": 0.2})
     batch = random_batch(spec)
     algo.critic_target(batch)  # advance the stream
     state = algo.state_dict()
     expected = algo.critic_target(batch)
-    restored = make_algo("maddpg", spec, target_noise=0.2)
+    restored = make_algo("maddpg", spec, critic={"target_noise": 0.2})
     restored.load_state_dict(state)
     torch.testing.assert_close(restored.critic_target(batch), expected)
 
@@ -115,11 +122,11 @@ def test_smoothing_noise_stream_is_in_the_checkpoint():
 @pytest.mark.parametrize(
     "overrides, message",
     [
-        ({"target_noise": -0.1}, "algo.target_noise"),
-        ({"target_noise_clip": -1.0}, "algo.target_noise"),
-        ({"policy_delay": 0}, "algo.policy_delay must be >= 1"),
+        ({"target_noise": -0.1}, "algo.critic.target_noise"),
+        ({"target_noise_clip": -1.0}, "algo.critic.target_noise"),
+        ({"policy_delay": 0}, "algo.critic.policy_delay must be >= 1"),
     ],
 )
 def test_invalid_td3_settings_are_refused(overrides, message):
     with pytest.raises(ConfigError, match=message):
-        make_algo("maddpg", make_spec([0, 0]), **overrides)
+        make_algo("maddpg", make_spec([0, 0]), critic=overrides)

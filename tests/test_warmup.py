@@ -2,9 +2,9 @@
 
 import pytest
 import torch
+from hydra.errors import ConfigCompositionException
 
-from smarl.config import ConfigError
-from smarl.runner import Runner, validate
+from smarl.runner import Runner
 
 FAST = [
     "env=highway_easy",
@@ -15,10 +15,10 @@ FAST = [
     "eval_episodes=1",
     "log_interval=160",
     "progress=false",
-    "algo.actor_hidden=[16]",
-    "algo.critic_hidden=[16]",
-    "algo.noise_std=0.0",
-    "algo.noise_std_final=0.0",
+    "algo.model.actor_hidden=[16]",
+    "algo.model.critic_hidden=[16]",
+    "algo.exploration.std=0.0",
+    "algo.exploration.std_final=0.0",
 ]
 
 
@@ -45,5 +45,6 @@ def test_uniform_warmup_plays_uniform_random_actions(compose, tmp_path) -> None:
 
 
 def test_unknown_warmup_actions_are_refused(compose) -> None:
-    with pytest.raises(ConfigError, match="warmup_actions='expert' is not supported; valid"):
-        validate(compose(["warmup_actions=expert"]))
+    with pytest.raises(ConfigCompositionException) as err:
+        compose(["warmup_actions=expert"])  # an Enum: Hydra lists the valid values
+    assert "uniform, policy" in str(err.value.__cause__)

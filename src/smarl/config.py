@@ -9,6 +9,7 @@ wrong types when the config is composed, before any training starts.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from enum import Enum
 from pathlib import Path
 from typing import Any
 
@@ -36,33 +37,71 @@ class ScheduleConfig:
     horizon: int | None = None  # T in p = t / T; None = the run's total_steps
 
 
-@dataclass
-class AlgoConfig:
-    """Fields shared by the actor-critic algorithms (SPEC 2, 6)."""
+class Activation(str, Enum):
+    """Hidden activation of actors and critics. Smooth ones make the critic's action-gradient
+    smooth, which the policy gradient needs to land on an equilibrium exactly (README "Market")."""
 
-    name: str = MISSING
+    elu = "elu"
+    relu = "relu"  # the thesis's
+    silu = "silu"
+    tanh = "tanh"
+
+
+@dataclass
+class ModelConfig:
+    """``algo.model``: the actor and critic networks (:mod:`smarl.nets`)."""
+
     actor_hidden: list[int] = field(default_factory=lambda: [64, 64])
-    # Output layer of the actors from U(-v, v) (DDPG's 3e-3: initial actions near 0, e.g. a
-    # car that drives straight on instead of steering off the road); null = PyTorch default.
-    actor_final_init: float | None = None
     critic_hidden: list[int] = field(default_factory=lambda: [64, 64])
+    activation: Activation = Activation.elu
+    # Output layer of the actors from U(-v, v) (DDPG's 3e-3: initial actions near 0);
+    # null = PyTorch's default initialisation.
+    actor_final_init: float | None = None
+
+
+class CriticLoss(str, Enum):
+    mse = "mse"  # thesis eq. 2.8
+    huber = "huber"  # quadratic within huber_delta of the target, linear beyond
+
+
+@dataclass
+class CriticConfig:
+    """``algo.critic``: how the centralized critics are trained (MADDPG's critic update)."""
+
     # Clipped double-Q (TD3, Fujimoto et al. 2018): two critics per role, trained on the same
-    # target, the target bootstraps from the smaller; counters the overestimation that an actor
-    # exploiting one critic's errors causes. The actors follow the first critic.
-    twin_critics: bool = False
+    # target, the target bootstraps from the smaller; the actors follow the first critic.
+    twin: bool = False
     # Target policy smoothing (TD3): the critic target's next actions get Gaussian noise of
-    # this std, clipped to +-target_noise_clip, then clamped to [-1, 1]; the target then
-    # averages Q' over a small action neighbourhood, so that the actors cannot exploit a
-    # narrow peak of critic error. 0 disables it (MADDPG, thesis).
+    # this std, clipped to +-target_noise_clip, then clamped to [-1, 1], so that the actors
+    # cannot exploit a narrow peak of critic error. 0 disables it (MADDPG, thesis).
     target_noise: float = 0.0
     target_noise_clip: float = 0.5
     # Delayed policy updates (TD3): actors and all targets move once every policy_delay
-    # critic updates, so the critics track a slower-moving policy. 1 = every update.
+    # critic updates. 1 = every update.
     policy_delay: int = 1
-    # Hidden activation of actors and critics: elu | relu (the thesis's) | silu | tanh. Smooth
-    # activations make the critic's action-gradient smooth, which the policy gradient needs to
-    # land on an equilibrium exactly (measured on the market game, see README).
-    activation: str = "elu"
+    # Regression loss. With rare large rewards (a -250 crash among steps in [-1, 0]) the
+    # squared errors of the few rare rows set the gradient's direction; Huber bounds each
+    # row's pull by huber_delta.
+    loss: CriticLoss = CriticLoss.mse
+    huber_delta: float = 1.0
+    # Clip the bootstrap value Q'(x', a') to the range a discounted return can have, from the
+    # env's reward bounds (EnvSpec.reward_bounds): [min(r_lo, 0), max(r_hi, 0)] / (1 - gamma),
+    # so a critic extrapolating on next states it never trains on cannot feed that back.
+    bound_bootstrap: bool = False
+
+
+@dataclass
+class AlgoConfig:
+    """Fields shared by the actor-critic algorithms (SPEC 2, 6); the single source of their
+    defaults (``conf/algo/*.yaml`` carry only what differs)."""
+
+    name: str = MISSING
+    model: ModelConfig = field(default_factory=ModelConfig)
+    critic: CriticConfig = field(default_factory=CriticConfig)
+    # The exploration strategy, a config group of its own (``algo/exploration=gaussian|ou|
+    # param_noise``, :mod:`smarl.exploration`). null = Gaussian action noise with its defaults
+    # (what a config built in Python without one gets; Hydra always fills the group).
+    exploration: Any = None
     actor_lr: float = 1e-3
     critic_lr: float = 1e-3
     # Both learning rates decay linearly to lr_final times their start value over total_steps
@@ -71,42 +110,24 @@ class AlgoConfig:
     gamma: float = 0.95
     tau: float = 0.01  # Polyak rate: theta' <- tau * theta + (1 - tau) * theta'
     grad_clip: float = 0.5  # max L2 norm per agent's gradient; 0 disables clipping
-    # Clip the bootstrap value Q'(x', a') to the range a discounted return can have, from the
-    # env's reward bounds (EnvSpec.reward_bounds, e.g. the highway's rewards <= 0 give
-    # Q' <= 0): [min(r_lo, 0), max(r_hi, 0)] / (1 - gamma). A critic extrapolating far outside
-    # it (next states that never occur as inputs, such as the last state of an episode another
-    # agent ended) cannot feed that value back into its targets (cf. the target clipping of
-    # the HER code, Andrychowicz et al. 2017).
-    bound_bootstrap: bool = False
-    # Critic regression loss: mse (thesis eq. 2.8) | huber (quadratic within huber_delta of
-    # the target, linear beyond). With rare large rewards (a -250 crash among steps in
-    # [-1, 0]) the squared errors of the few rare rows set the whole gradient's direction
-    # and the bulk of rows stays off its target; Huber bounds each row's pull by huber_delta.
-    critic_loss: str = "mse"
-    huber_delta: float = 1.0
-    # Actor loss + actor_preact_reg * mean(pre-tanh activation^2), as in the MADDPG authors' code:
-    # keeps policies out of tanh saturation, where the policy gradient vanishes and an actor
-    # pushed to a bound (e.g. a firm at quantity 0) could not come back. 0 disables it.
+    # Actor loss + actor_preact_reg * mean(pre-tanh activation^2), as in the MADDPG authors'
+    # code: keeps policies out of tanh saturation, where the policy gradient vanishes and an
+    # actor pushed to a bound (e.g. a firm at quantity 0) could not come back. 0 disables it.
     actor_preact_reg: float = 1e-3
-    # gaussian (action noise) | ou (correlated action noise) | param_noise (smarl.exploration)
-    exploration: str = "gaussian"
-    noise_std: float = 0.3  # Gaussian action noise at the start of training
-    noise_std_final: float = 0.1  # ... annealed linearly to this value
-    noise_anneal: float = 0.5  # ... over this fraction of total_steps
-    ou_theta: float = 0.15  # exploration=ou: mean reversion per step (correlation ~1/theta steps)
-    # Per action dimension factor on the action noise (gaussian, ou) and on the target
-    # smoothing noise and its clip (e.g. [1.0, 0.1]: a tenth of the noise on the highway's
-    # steering, where noise drives cars off the road before anything is learnt). null = 1.
+    # Per action dimension factor on the action noise (gaussian, ou) and on the critic's
+    # target smoothing noise and its clip (e.g. [1.0, 0.1]: a tenth on the highway's steering).
+    # null = 1 everywhere.
     noise_scale: list[float] | None = None
-    # exploration=param_noise: adaptive parameter noise (thesis sec. 5.2; Plappert et al. 2018)
-    param_noise_std: float = 0.2  # initial sigma of the weight noise (the thesis's 0.2)
-    param_noise_target: float = 0.2  # target RMS action distance, perturbed vs unperturbed policy
-    param_noise_adapt: float = 1.01  # sigma is multiplied / divided by this after every step
-    param_noise_interval: int = 0  # exploring steps between new perturbations; 0 = one episode
-    param_noise_groups: int = 0  # independent perturbations over the env copies; 0 = one each
     # Running observation normalisation (SPEC 6, author's code; smarl.normalization)
     obs_norm: bool = False
     obs_norm_clip: float = 5.0  # normalised observations are clipped to [-clip, clip]
+
+
+class WarmupActions(str, Enum):
+    uniform = "uniform"  # uniform random actions in [-1, 1]
+    # the (untrained) policies with their exploration noise: where uniform actions crash at
+    # once, the buffer then holds the states the policies will see
+    policy = "policy"
 
 
 @dataclass
@@ -126,10 +147,7 @@ class Config:
     # r_t + ... + gamma^(n-1) r_t+n-1 + gamma^n Q'; 1 = the one-step target of thesis eq. 2.8.
     n_step: int = 1
     warmup_steps: int = 1_000  # no updates before this many steps, acting as warmup_actions says
-    # uniform: uniform random actions in [-1, 1] | policy: the (untrained) policies with their
-    # exploration noise. Where uniform actions crash at once (the highway's steering), policy
-    # warm-up fills the buffer with the states the policies will see.
-    warmup_actions: str = "uniform"
+    warmup_actions: WarmupActions = WarmupActions.uniform
     updates_per_step: float = 0.25  # gradient updates per environment step (fractions carry over)
     eval_interval: int = 5_000  # env steps between deterministic evaluations; 0 = only at the end
     eval_episodes: int = 16
@@ -143,6 +161,21 @@ class Config:
     resume: str | None = None
 
 
+# algo keys of smarl <= 0.1.0's flat AlgoConfig that now live in algo.model / critic /
+# exploration: a saved config holding one is from before that split.
+FLAT_ALGO_KEYS = (
+    "actor_hidden",
+    "critic_hidden",
+    "activation",
+    "actor_final_init",
+    "twin_critics",
+    "target_noise",
+    "policy_delay",
+    "critic_loss",
+    "bound_bootstrap",
+    "noise_std",
+    "param_noise_std",
+)
 # Config keys that may differ between a run and its resumption without changing any result
 # (checked by smarl.checkpoint.check_same_run; the only keys `smarl-run resume=` accepts).
 RESUME_FREE_KEYS = ("resume", "progress")
@@ -169,17 +202,27 @@ def typed_config(container: dict[str, Any] | DictConfig) -> DictConfig:
     the same types and validation as one composed by Hydra, without needing Hydra's global
     state (this runs inside a Hydra app on resume). Keys the schemas do not know are rejected.
     """
-    from smarl.registry import ALGOS, ENVS, SCHEDULES
+    from smarl.registry import ALGOS, ENVS, EXPLORATIONS, SCHEDULES
 
     saved = OmegaConf.create(container) if isinstance(container, dict) else container
     saved = OmegaConf.masked_copy(saved, [k for k in saved if k != "hydra"])
+    flat = [key for key in FLAT_ALGO_KEYS if OmegaConf.select(saved, f"algo.{key}") is not None]
+    if flat:
+        raise ConfigError(
+            f"the saved config is from smarl before algo.model/critic/exploration existed "
+            f"(flat keys: algo.{', algo.'.join(flat)}); this smarl cannot continue or read it"
+        )
     root = OmegaConf.structured(Config)
-    for group, registry in (("algo", ALGOS), ("env", ENVS), ("schedule", SCHEDULES)):
+    groups = (("algo", ALGOS), ("env", ENVS), ("schedule", SCHEDULES))
+    for group, registry in (*groups, ("algo.exploration", EXPLORATIONS)):  # parents first
         name = OmegaConf.select(saved, f"{group}.name")
         if name is None:
+            if group == "algo.exploration":
+                continue  # null: the Gaussian default (AlgoConfig.exploration)
             raise ConfigError(f"the saved config has no {group}.name")
         schema = registry.config(str(name))
-        root[group] = OmegaConf.structured(schema) if schema is not None else {}
+        node = OmegaConf.structured(schema) if schema is not None else {}
+        OmegaConf.update(root, group, node, merge=False)
     try:
         return OmegaConf.merge(root, saved)  # type: ignore[return-value]
     except Exception as err:  # omegaconf's validation errors: say which key, in one line

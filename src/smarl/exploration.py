@@ -1,6 +1,8 @@
 """Exploration for the deterministic actors (SPEC 2, 6).
 
-Three strategies, selected by ``algo.exploration``:
+Three strategies, a config group of the algorithm (``algo/exploration=gaussian|ou|param_noise``;
+each registered in :data:`smarl.registry.EXPLORATIONS` with its config dataclass, settings under
+``algo.exploration.*``):
 
 * ``gaussian`` (:class:`GaussianActionNoise`): ``a + N(0, sigma_t^2)`` on the action, ``sigma_t``
   annealed linearly.
@@ -20,11 +22,70 @@ followers then see their leaders' *executed*, perturbed actions, SPEC 3.1).
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from dataclasses import dataclass
 from typing import Any
 
 import torch
+from omegaconf import MISSING
 from torch import Tensor, nn
 from torch.func import functional_call, vmap
+
+from smarl.config import ConfigError
+from smarl.registry import EXPLORATIONS
+
+
+@dataclass
+class ExplorationConfig:
+    """Fields every exploration strategy's config has."""
+
+    name: str = MISSING
+
+
+@dataclass
+class GaussianConfig(ExplorationConfig):
+    name: str = "gaussian"
+    std: float = 0.3  # action noise std at the start of training ...
+    std_final: float = 0.1  # ... annealed linearly to this ...
+    anneal: float = 0.5  # ... over this fraction of total_steps
+
+
+@dataclass
+class OUConfig(GaussianConfig):
+    name: str = "ou"
+    theta: float = 0.15  # mean reversion per step: correlation over about 1 / theta steps
+
+
+@dataclass
+class ParamNoiseConfig(ExplorationConfig):
+    """Adaptive parameter noise (thesis sec. 5.2; Plappert et al. 2018)."""
+
+    name: str = "param_noise"
+    std: float = 0.2  # initial sigma of the weight noise (the thesis's 0.2)
+    target: float = 0.2  # target RMS action distance, perturbed vs unperturbed policy
+    adapt: float = 1.01  # sigma is multiplied / divided by this after every exploring step
+    interval: int = 0  # exploring steps between new perturbations; 0 = one per episode
+    groups: int = 0  # independent perturbations over the env copies; 0 = one per copy
+
+
+@dataclass
+class ExplorationSetup:
+    """What a strategy is built from besides its config (the algorithm provides it)."""
+
+    actors: nn.ModuleList
+    total_steps: int
+    episode_length: int
+    generator: torch.Generator
+    noise_scale: Tensor | None  # algo.noise_scale, [act_dim] or None
+
+
+def make_exploration(cfg: ExplorationConfig | None, setup: ExplorationSetup) -> Exploration:
+    """The registered strategy ``cfg.name`` (Gaussian action noise with defaults if None);
+    invalid settings are reported in one line as ``algo.exploration...`` errors."""
+    cfg = GaussianConfig() if cfg is None else cfg
+    try:
+        return EXPLORATIONS.build(cfg.name, cfg, setup)
+    except ValueError as err:
+        raise ConfigError(f"algo.exploration ({cfg.name}): {err}") from None
 
 
 class Exploration(ABC):
@@ -117,7 +178,7 @@ class OrnsteinUhlenbeckNoise(GaussianActionNoise):
     ) -> None:
         super().__init__(std, std_final, anneal_steps, generator, scale)
         if not 0.0 < theta <= 1.0:
-            raise ValueError(f"ou_theta must be in (0, 1], got {theta}")
+            raise ValueError(f"theta must be in (0, 1], got {theta}")
         self.theta = float(theta)
         self.states: dict[int, Tensor] = {}  # role -> [B, act_dim], created on first use
 
@@ -291,3 +352,40 @@ class AdaptiveParameterNoise(Exploration):
         self.xi_period = [int(k) for k in state["xi_period"]]
         self.steps = int(state["steps"])
         self.env_steps = int(state["env_steps"])
+
+
+# ---------------------------------------------------------------------- the registered strategies
+def anneal_steps(cfg: GaussianConfig, setup: ExplorationSetup) -> int:
+    return int(cfg.anneal * setup.total_steps)
+
+
+@EXPLORATIONS.register("gaussian", config=GaussianConfig)
+def gaussian(cfg: GaussianConfig, setup: ExplorationSetup) -> GaussianActionNoise:
+    return GaussianActionNoise(
+        cfg.std, cfg.std_final, anneal_steps(cfg, setup), setup.generator, setup.noise_scale
+    )
+
+
+@EXPLORATIONS.register("ou", config=OUConfig)
+def ornstein_uhlenbeck(cfg: OUConfig, setup: ExplorationSetup) -> OrnsteinUhlenbeckNoise:
+    return OrnsteinUhlenbeckNoise(
+        cfg.std,
+        cfg.std_final,
+        anneal_steps(cfg, setup),
+        cfg.theta,
+        setup.generator,
+        setup.noise_scale,
+    )
+
+
+@EXPLORATIONS.register("param_noise", config=ParamNoiseConfig)
+def parameter_noise(cfg: ParamNoiseConfig, setup: ExplorationSetup) -> AdaptiveParameterNoise:
+    return AdaptiveParameterNoise(
+        setup.actors,
+        cfg.std,
+        cfg.target,
+        cfg.adapt,
+        cfg.interval or setup.episode_length,
+        setup.generator,
+        cfg.groups,
+    )

@@ -83,6 +83,8 @@ class Registry(Generic[T]):
 ALGOS: Registry[Any] = Registry("algorithm", group="algo")
 ENVS: Registry[Any] = Registry("environment", group="env")
 SCHEDULES: Registry[Any] = Registry("alpha schedule", group="schedule")
+# Exploration strategies, a group inside algo (algo/exploration=gaussian|ou|param_noise)
+EXPLORATIONS: Registry[Any] = Registry("exploration", group="algo/exploration")
 # Reference simulators for ``smarl-bench env X --reference NAME`` (mpe2, highway-env, ...).
 BENCH_REFERENCES: Registry[Any] = Registry("benchmark reference")
 

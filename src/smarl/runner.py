@@ -83,10 +83,6 @@ def validate(cfg: DictConfig) -> None:
     ):
         if cfg[key] < 1:
             raise ConfigError(f"{key} must be >= 1, got {cfg[key]}")
-    if cfg.warmup_actions not in ("uniform", "policy"):
-        raise ConfigError(
-            f"warmup_actions={cfg.warmup_actions!r} is not supported; valid: uniform, policy"
-        )
     if cfg.updates_per_step < 0:
         raise ConfigError(f"updates_per_step must be >= 0, got {cfg.updates_per_step}")
     for key in ("log_interval", "eval_interval", "checkpoint_interval"):

@@ -25,13 +25,8 @@ from torch.nn import functional as F
 
 from smarl.algos.base import Algorithm, TrainContext
 from smarl.buffer import Batch
-from smarl.config import AlgoConfig, ConfigError
-from smarl.exploration import (
-    AdaptiveParameterNoise,
-    Exploration,
-    GaussianActionNoise,
-    OrnsteinUhlenbeckNoise,
-)
+from smarl.config import AlgoConfig, ConfigError, CriticLoss
+from smarl.exploration import Exploration, ExplorationSetup, make_exploration
 from smarl.hierarchy import Hierarchy
 from smarl.nets import Actor, CriticEnsemble, polyak_update_
 from smarl.normalization import ObservationNormalizer
@@ -76,16 +71,16 @@ class MADDPG(Algorithm):
             Actor(
                 self.hierarchy.policy_input_dim(i, spec.obs_dims, spec.act_dims),
                 spec.act_dims[i],
-                cfg.actor_hidden,
-                cfg.activation,
-                cfg.actor_final_init,
+                cfg.model.actor_hidden,
+                cfg.model.activation,
+                cfg.model.actor_final_init,
             )
             for i in range(self.n)
         ).to(self.device)
         critic_in = sum(spec.obs_dims) + sum(spec.act_dims)
-        self.heads = 2 if cfg.twin_critics else 1  # critics per role; member h * N + i
+        self.heads = 2 if cfg.critic.twin else 1  # critics per role; member h * N + i
         self.critic = CriticEnsemble(
-            self.heads * self.n, critic_in, cfg.critic_hidden, cfg.activation
+            self.heads * self.n, critic_in, cfg.model.critic_hidden, cfg.model.activation
         ).to(self.device)
         self.target_actors = copy.deepcopy(self.actors).requires_grad_(False)
         self.target_critic = copy.deepcopy(self.critic).requires_grad_(False)
@@ -124,47 +119,17 @@ class MADDPG(Algorithm):
         ]
 
     def make_exploration(self) -> Exploration:
-        """``algo.exploration``: ``gaussian`` action noise or adaptive ``param_noise``."""
+        """``algo.exploration`` (a registered strategy, :mod:`smarl.exploration`)."""
         generator = torch.Generator(device=self.device)
         generator.manual_seed(self.ctx.seed + 7919)
-        cfg = self.cfg
-        if cfg.exploration == "gaussian":
-            return GaussianActionNoise(
-                cfg.noise_std,
-                cfg.noise_std_final,
-                int(cfg.noise_anneal * self.ctx.total_steps),
-                generator,
-                self.noise_scale,
-            )
-        if cfg.exploration == "ou":
-            try:
-                return OrnsteinUhlenbeckNoise(
-                    cfg.noise_std,
-                    cfg.noise_std_final,
-                    int(cfg.noise_anneal * self.ctx.total_steps),
-                    cfg.ou_theta,
-                    generator,
-                    self.noise_scale,
-                )
-            except ValueError as err:
-                raise ConfigError(f"algo.{err}") from None
-        if cfg.exploration == "param_noise":
-            try:
-                return AdaptiveParameterNoise(
-                    self.actors,
-                    cfg.param_noise_std,
-                    cfg.param_noise_target,
-                    cfg.param_noise_adapt,
-                    cfg.param_noise_interval or self.spec.episode_length,
-                    generator,
-                    cfg.param_noise_groups,
-                )
-            except ValueError as err:
-                raise ConfigError(f"algo.param_noise_*: {err}") from None
-        raise ConfigError(
-            f"algo.exploration={cfg.exploration!r} is not supported; valid: gaussian, ou, "
-            "param_noise"
+        setup = ExplorationSetup(
+            self.actors,
+            self.ctx.total_steps,
+            self.spec.episode_length,
+            generator,
+            self.noise_scale,
         )
+        return make_exploration(self.cfg.exploration, setup)
 
     def make_noise_scale(self) -> Tensor | None:
         """``algo.noise_scale`` as a ``[act_dim]`` tensor (one factor per action dimension)."""
@@ -187,42 +152,42 @@ class MADDPG(Algorithm):
         for key in ("actor_lr", "critic_lr"):
             if not getattr(cfg, key) > 0:
                 raise ConfigError(f"algo.{key} must be > 0, got {getattr(cfg, key)}")
-        if not 0.0 < cfg.tau <= 1.0:
-            raise ConfigError(f"algo.tau must be in (0, 1], got {cfg.tau}")
+        if not 0.0 <= cfg.tau <= 1.0:  # 0: frozen targets
+            raise ConfigError(f"algo.tau must be in [0, 1], got {cfg.tau}")
         if not 0.0 <= cfg.gamma <= 1.0:
             raise ConfigError(f"algo.gamma must be in [0, 1], got {cfg.gamma}")
         if cfg.grad_clip < 0:
             raise ConfigError(f"algo.grad_clip must be >= 0 (0 = off), got {cfg.grad_clip}")
         if not 0.0 < cfg.lr_final <= 1.0:
             raise ConfigError(f"algo.lr_final must be in (0, 1], got {cfg.lr_final}")
-        if cfg.target_noise < 0 or cfg.target_noise_clip < 0:
+        critic = cfg.critic
+        if critic.target_noise < 0 or critic.target_noise_clip < 0:
             raise ConfigError(
-                f"algo.target_noise ({cfg.target_noise}) and algo.target_noise_clip "
-                f"({cfg.target_noise_clip}) must be >= 0"
+                f"algo.critic.target_noise ({critic.target_noise}) and "
+                f"algo.critic.target_noise_clip ({critic.target_noise_clip}) must be >= 0"
             )
-        if cfg.actor_final_init is not None and cfg.actor_final_init <= 0:
+        if cfg.model.actor_final_init is not None and cfg.model.actor_final_init <= 0:
             raise ConfigError(
-                f"algo.actor_final_init must be > 0 or null, got {cfg.actor_final_init}"
+                f"algo.model.actor_final_init must be > 0 or null, got {cfg.model.actor_final_init}"
             )
-        if cfg.policy_delay < 1:
-            raise ConfigError(f"algo.policy_delay must be >= 1, got {cfg.policy_delay}")
-        if cfg.critic_loss not in ("mse", "huber") or cfg.huber_delta <= 0:
-            raise ConfigError(
-                f"algo.critic_loss={cfg.critic_loss!r} with huber_delta={cfg.huber_delta}: "
-                "valid losses are mse, huber (with huber_delta > 0)"
-            )
+        if critic.policy_delay < 1:
+            raise ConfigError(f"algo.critic.policy_delay must be >= 1, got {critic.policy_delay}")
+        if critic.huber_delta <= 0:
+            raise ConfigError(f"algo.critic.huber_delta must be > 0, got {critic.huber_delta}")
 
     def make_bootstrap_bounds(self) -> tuple[float, float] | None:
-        """``algo.bound_bootstrap``: the range of a discounted return, from the env's rewards."""
-        if not self.cfg.bound_bootstrap:
+        """``algo.critic.bound_bootstrap``: the range of a discounted return, from the rewards."""
+        if not self.cfg.critic.bound_bootstrap:
             return None
         if self.spec.reward_bounds is None:
             raise ConfigError(
-                "algo.bound_bootstrap=true needs an env that declares its reward bounds "
+                "algo.critic.bound_bootstrap=true needs an env that declares its reward bounds "
                 "(EnvSpec.reward_bounds); this one does not"
             )
         if not 0.0 <= self.cfg.gamma < 1.0:
-            raise ConfigError(f"algo.bound_bootstrap=true needs gamma < 1, got {self.cfg.gamma}")
+            raise ConfigError(
+                f"algo.critic.bound_bootstrap=true needs gamma < 1, got {self.cfg.gamma}"
+            )
         low, high = self.spec.reward_bounds
         horizon = 1.0 / (1.0 - self.cfg.gamma)
         return min(low, 0.0) * horizon, max(high, 0.0) * horizon
@@ -299,12 +264,12 @@ class MADDPG(Algorithm):
     def smooth_target_action(self, action: Tensor) -> Tensor:
         """``clamp(a + clip(eps, -c, c), -1, 1)``, ``eps ~ N(0, target_noise^2)`` (TD3); with
         ``algo.noise_scale`` both the noise and the clip ``c`` are scaled per dimension."""
-        if self.cfg.target_noise == 0:
+        if self.cfg.critic.target_noise == 0:
             return action
         noise = torch.randn(
             action.shape, generator=self.target_noise_rng, device=action.device
-        ).mul_(self.cfg.target_noise)
-        clip = self.cfg.target_noise_clip
+        ).mul_(self.cfg.critic.target_noise)
+        clip = self.cfg.critic.target_noise_clip
         noise.clamp_(-clip, clip)
         if self.noise_scale is not None:
             noise.mul_(self.noise_scale)  # scaling after clipping = clipping at c * scale
@@ -317,7 +282,7 @@ class MADDPG(Algorithm):
         # statistics then apply).
         batch = replace(batch, obs=self.normalise_obs(batch.obs))
         metrics = self.critic_update(batch)
-        if self.updates % self.cfg.policy_delay == 0:  # TD3's delayed policy update
+        if self.updates % self.cfg.critic.policy_delay == 0:  # TD3's delayed policy update
             metrics.update(self.actor_update(batch))
             polyak_update_(self.target_actors, self.actors, self.cfg.tau)
             polyak_update_(self.target_critic, self.critic, self.cfg.tau)
@@ -370,8 +335,8 @@ class MADDPG(Algorithm):
     def critic_update(self, batch: Batch) -> dict[str, Tensor]:
         q = self.critic_heads(self.critic, batch.obs, self.joint_actions([batch.act] * self.n))
         target = self.critic_target(batch).T.expand_as(q)  # [heads, N, B]
-        if self.cfg.critic_loss == "huber":
-            errors = F.huber_loss(q, target, reduction="none", delta=self.cfg.huber_delta)
+        if self.cfg.critic.loss == CriticLoss.huber:
+            errors = F.huber_loss(q, target, reduction="none", delta=self.cfg.critic.huber_delta)
         else:
             errors = (q - target).pow(2)
         loss = errors.mean(dim=2)  # [heads, N], one TD loss per critic

@@ -1,15 +1,14 @@
 # smarl: root config. Runner settings here; algo/env/schedule come from their groups.
 # Schema (types, allowed keys): smarl.config.Config.
+# This file's own values come first (_self_), so that the env group, which brings its preset
+# (conf/preset/<env>.yaml: runner and algo keys for every algorithm), can change them; the
+# command line and +experiment= variants win over both.
 defaults:
   - smarl_schema
+  - _self_
   - algo: maddpg
   - env: market
   - schedule: static
-  - _self_
-  # The chosen env's training settings (conf/preset/<env>.yaml: runner and algo keys, for
-  # every algorithm), applied after this file and the groups above; the command line and
-  # +experiment= variants still win. Hydra's defaults-list interpolation of the env choice.
-  - optional preset: ${env}
 
 seed: 0
 device: cpu

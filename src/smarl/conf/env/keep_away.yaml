@@ -1,6 +1,7 @@
 # Keep-away (SPEC 5.3): MPE simple_push physics, the lone agent leads (level 0), adversaries follow.
 defaults:
   - /schema/env/keep_away@_here_
+  - /preset/keep_away@_global_  # the training settings this env needs
   - _self_
 
 name: keep_away

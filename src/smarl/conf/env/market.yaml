@@ -1,6 +1,7 @@
 # Stackelberg quantity competition (SPEC 5.1). Closed-form targets are in summary.json.
 defaults:
   - /schema/env/market@_here_
+  - /preset/market@_global_  # the training settings this env needs
   - _self_
 
 name: market

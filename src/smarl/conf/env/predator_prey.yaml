@@ -1,6 +1,7 @@
 # Predator-prey (SPEC 5.2): MPE simple_tag physics, prey = leaders (level 0), predators = level 1.
 defaults:
   - /schema/env/predator_prey@_here_
+  - /preset/predator_prey@_global_  # the training settings this env needs
   - _self_
 
 name: predator_prey

@@ -7,6 +7,7 @@
 defaults:
   - override /env: highway_easy
   - override /schedule: linear
+  - override /algo/exploration: gaussian
 
 total_steps: 100000       # ~12 min here (2 runs side by side on the 2-core machine)
 num_envs: 16              # 16 copies: 240-step episodes, so several hundred episodes in a run
@@ -38,9 +39,10 @@ env:
 algo:
   # 2 x 128 instead of the thesis's 4 x 256: ~5x cheaper updates on this CPU (the thesis's
   # 4 x 256 gave 5-10 updates/s here).
-  actor_hidden: [128, 128]
-  critic_hidden: [128, 128]
-  activation: relu          # thesis
+  model:
+    actor_hidden: [128, 128]
+    critic_hidden: [128, 128]
+    activation: relu          # thesis
   actor_lr: 1.0e-4          # thesis
   critic_lr: 1.0e-3         # thesis
   # gamma 0.99 (thesis). Rewards are <= 0 and a crash (-250) ends the episode, so in the
@@ -52,17 +54,18 @@ algo:
   tau: 0.01                 # thesis
   # TD3's target policy smoothing against actors exploiting narrow critic peaks; one critic
   # per role (clipped double-Q's minimum was a bias amplified to -90 here, item 2).
-  target_noise: 0.2
-  twin_critics: false
-  # Q' clipped to the range the rewards allow (<= 0): a follower critic extrapolated to
-  # +25,000 on states it never trains on, and the leader bootstrapped from it (item 4).
-  bound_bootstrap: true
+  critic:
+    target_noise: 0.2
+    twin: false
+    # Q' clipped to the range the rewards allow (<= 0): a follower critic extrapolated to
+    # +25,000 on states it never trains on, and the leader bootstrapped from it (item 4).
+    bound_bootstrap: true
   # Gaussian action noise 0.15 -> 0.02 over the first half, a tenth of it on the steering
   # (also for the target smoothing): 0.15 is 4.5 deg of steering, whose heading random walk
   # leaves a 0.65 m margin to the road edge within a second at 10 m/s.
-  exploration: gaussian
-  noise_std: 0.15
-  noise_std_final: 0.02
-  noise_anneal: 0.5
+  exploration:
+    std: 0.15
+    std_final: 0.02
+    anneal: 0.5
   noise_scale: [1.0, 0.1]   # acceleration, steering
   obs_norm: false           # the env scales observations to about [-1, 1]
