@@ -136,6 +136,18 @@ def test_eval_writes_a_gif_of_a_particle_episode(compose, tmp_path):
             image.seek(frame)
             total_ms += image.info["duration"]
     assert total_ms == 75 * 50
+    # scale=: every frame enlarged (nearest neighbour); the default leaves 400 px frames as they are
+    evaluate_checkpoint(checkpoint, episodes=2, gif=tmp_path / "big.gif", fps=20, scale=2)
+    with Image.open(tmp_path / "big.gif") as image:
+        assert image.size == (800, 800)
+
+
+def test_default_gif_scale_enlarges_small_frames():
+    from smarl.evaluate import GIF_MIN_HEIGHT, gif_scale
+
+    assert gif_scale(400) == 1 and gif_scale(GIF_MIN_HEIGHT) == 1
+    assert gif_scale(58) == 5 and 58 * gif_scale(58) >= GIF_MIN_HEIGHT  # the highway strip
+    assert gif_scale(1) == 8  # capped
 
 
 def test_bad_input_is_one_clear_line(tmp_path, capsys):

@@ -2,8 +2,12 @@
 
     smarl-bench train algo=smarl env=market total_steps=5000     # a short training run
     smarl-bench env predator_prey --batch 1024 --reference mpe2   # env stepping, side by side
+    smarl-bench throughput --steps 20000                          # thesis Table 5.2, side by side
 
 ``train`` reports ``env_steps_per_s`` and ``updates_per_s`` of a real (short) run.
+``throughput`` runs ``train`` for MADDPG, SMARL with a static alpha and SMARL with a schedule
+on each env (its preset, fewer steps) one after another and prints the thesis's Table 5.2 (training
+steps per second) as a markdown table.
 ``env`` steps our batched env with fixed random actions and, with ``--reference``, the
 reference simulator registered under that name (mpe2, highway-env) in the same process, on the
 same machine, and reports both rates and their ratio.
@@ -41,6 +45,55 @@ def bench_train(overrides: list[str]) -> dict[str, Any]:
         "update_s": summary["update_s"],
         "torch_threads": torch.get_num_threads(),
     }
+
+
+# Table 5.2's three columns (thesis sec. 5.2): the baseline, SMARL static, SMARL scheduled.
+THROUGHPUT_VARIANTS = {
+    "MADDPG": ["algo=maddpg"],
+    "SMARL static": ["algo=smarl", "schedule=static", "schedule.alpha=1.0"],
+    "SMARL linear": ["algo=smarl", "schedule=linear"],
+}
+THROUGHPUT_ENVS = ("predator_prey", "keep_away", "highway_easy", "highway_hard")
+
+
+def bench_throughput(envs: list[str], steps: int, overrides: list[str]) -> dict[str, Any]:
+    """Env steps/s and updates/s of each variant on each env, at the env preset's cadence
+    (only the run is shorter: ``steps`` env steps, a quarter of them warm-up, no evaluations)."""
+    short = [
+        f"total_steps={steps}",
+        f"warmup_steps={steps // 4}",
+        "eval_interval=0",
+        "eval_episodes=1",
+        "checkpoint_interval=0",
+    ]
+    rows = []
+    for env in envs:
+        for variant, choice in THROUGHPUT_VARIANTS.items():
+            result = bench_train([f"env={env}", *choice, *short, *overrides])
+            rows.append({"variant": variant, **result})
+            print(
+                f"{env:14s} {variant:13s} {result['env_steps_per_s']:10.1f} env steps/s "
+                f"{result['updates_per_s']:8.1f} updates/s",
+                file=sys.stderr,
+            )
+    return {"steps": steps, "torch_threads": torch.get_num_threads(), "rows": rows}
+
+
+def throughput_table(result: dict[str, Any]) -> str:
+    """Markdown: env steps per second (updates per second), one row per env."""
+    lines = [
+        "| env | " + " | ".join(THROUGHPUT_VARIANTS) + " |",
+        "|---|" + "---|" * len(THROUGHPUT_VARIANTS),
+    ]
+    envs = dict.fromkeys(row["env"] for row in result["rows"])
+    for env in envs:
+        cells = [
+            f"{row['env_steps_per_s']:.0f} ({row['updates_per_s']:.1f})"
+            for row in result["rows"]
+            if row["env"] == env
+        ]
+        lines.append(f"| {env} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
 
 
 def env_steps_per_s(
@@ -92,6 +145,10 @@ def main(argv: list[str] | None = None) -> None:
     sub = parser.add_subparsers(dest="command", required=True)
     p_train = sub.add_parser("train", help="a short training run; Hydra overrides follow")
     p_train.add_argument("overrides", nargs="*")
+    p_tp = sub.add_parser("throughput", help="Table 5.2: train steps/s per algo and env")
+    p_tp.add_argument("--envs", default=",".join(THROUGHPUT_ENVS), help="comma-separated")
+    p_tp.add_argument("--steps", type=int, default=20_000, help="env steps per run")
+    p_tp.add_argument("overrides", nargs="*", help="Hydra overrides for every run")
     p_env = sub.add_parser("env", help="env steps per second, optionally beside a reference")
     p_env.add_argument("env")
     p_env.add_argument("--batch", type=int, default=1024)
@@ -107,7 +164,13 @@ def main(argv: list[str] | None = None) -> None:
     )
     p_env.add_argument("overrides", nargs="*", help="Hydra overrides for the env, e.g. env.x=1")
     args = parser.parse_args(argv)
-    result = bench_train(args.overrides) if args.command == "train" else bench_env(args)
+    if args.command == "train":
+        result = bench_train(args.overrides)
+    elif args.command == "throughput":
+        result = bench_throughput(args.envs.split(","), args.steps, args.overrides)
+        print(throughput_table(result))
+    else:
+        result = bench_env(args)
     print(json.dumps(result))
     sys.stdout.flush()
 

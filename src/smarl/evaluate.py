@@ -3,6 +3,7 @@
     smarl-eval outputs/runs/<run>                         # newest valid checkpoint of a run
     smarl-eval outputs/runs/<run>/checkpoints/step_000000020000.pt episodes=64
     smarl-eval outputs/runs/<run> gif=episode.gif fps=10   # particle envs and highway render
+    smarl-eval outputs/runs/<run> gif=episode.gif scale=3  # frames enlarged 3x
 
 It rebuilds the env and the algorithm from the config saved inside the checkpoint, loads the
 policies (and whatever else the algorithm's state holds, e.g. observation statistics), and runs
@@ -10,7 +11,9 @@ policies (and whatever else the algorithm's state holds, e.g. observation statis
 as the runner's evaluation (:func:`smarl.runner.evaluate`). The default seed is the run's own
 evaluation seed, so ``episodes=<eval_episodes>`` on a finished run reproduces its
 ``summary.json`` evaluation exactly. It prints the return per agent (mean ± std over episodes)
-and the env's evaluation info. ``gif=`` writes episode 0 (copy 0) with Pillow.
+and the env's evaluation info. ``gif=`` writes episode 0 (copy 0) with Pillow, each frame
+enlarged by ``scale`` (nearest neighbour, so lines stay sharp; by default the smallest factor
+that makes a frame at least :data:`GIF_MIN_HEIGHT` pixels high, at most 8).
 """
 
 from __future__ import annotations
@@ -32,8 +35,12 @@ from smarl.checkpoint import (
 from smarl.config import ConfigError, typed_config
 from smarl.registry import UnknownNameError
 
-USAGE = "usage: smarl-eval <run folder or checkpoint> [episodes=N] [gif=PATH] [fps=F] [seed=S]"
-OPTIONS = {"episodes": int, "gif": str, "fps": float, "seed": int, "device": str}
+USAGE = (
+    "usage: smarl-eval <run folder or checkpoint> [episodes=N] [gif=PATH] [fps=F] [scale=K] "
+    "[seed=S]"
+)
+OPTIONS = {"episodes": int, "gif": str, "fps": float, "scale": int, "seed": int, "device": str}
+GIF_MIN_HEIGHT = 240  # pixels: the default scale enlarges smaller frames (e.g. the highway's)
 
 
 def find_checkpoint(path: str | Path) -> tuple[Path, dict[str, Any]]:
@@ -48,11 +55,22 @@ def find_checkpoint(path: str | Path) -> tuple[Path, dict[str, Any]]:
     return path, load_checkpoint(path)
 
 
-def write_gif(frames: Sequence[np.ndarray], path: str | Path, fps: float) -> None:
-    """An animated GIF (looping) of RGB ``[H, W, 3]`` uint8 frames."""
+def gif_scale(frame_height: int) -> int:
+    """The default enlargement: the smallest integer factor reaching GIF_MIN_HEIGHT, <= 8."""
+    return max(1, min(8, -(-GIF_MIN_HEIGHT // max(frame_height, 1))))
+
+
+def write_gif(
+    frames: Sequence[np.ndarray], path: str | Path, fps: float, scale: int | None = None
+) -> None:
+    """An animated GIF (looping) of RGB ``[H, W, 3]`` uint8 frames, enlarged ``scale`` times
+    (None: :func:`gif_scale`)."""
     from PIL import Image
 
+    scale = gif_scale(frames[0].shape[0]) if scale is None else int(scale)
     images = [Image.fromarray(np.asarray(frame, dtype=np.uint8)) for frame in frames]
+    if scale > 1:
+        images = [im.resize((im.width * scale, im.height * scale), Image.NEAREST) for im in images]
     images[0].save(
         path,
         save_all=True,
@@ -69,6 +87,7 @@ def evaluate_checkpoint(
     fps: float = 10.0,
     seed: int | None = None,
     device: str | None = None,
+    scale: int | None = None,
 ) -> dict[str, Any]:
     """Evaluate the policies in ``path`` (a run folder or a checkpoint); see the module doc.
 
@@ -86,6 +105,8 @@ def evaluate_checkpoint(
         raise ConfigError(f"episodes must be >= 1, got {episodes}")
     if fps <= 0:
         raise ConfigError(f"fps must be > 0, got {fps}")
+    if scale is not None and scale < 1:
+        raise ConfigError(f"scale must be >= 1, got {scale}")
     if cfg.torch_threads > 0:
         torch.set_num_threads(int(cfg.torch_threads))
     env = make_env(cfg, episodes)
@@ -103,7 +124,7 @@ def evaluate_checkpoint(
     seed = int(cfg.seed) + EVAL_SEED_OFFSET if seed is None else int(seed)
     result = evaluate(algo, env, seed, frames=frames)
     if gif is not None and frames:
-        write_gif(frames, gif, fps)
+        write_gif(frames, gif, fps, scale)
     result.update(
         checkpoint=str(checkpoint),
         env_steps=int(state["loop"]["env_steps"]),
