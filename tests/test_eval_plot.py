@@ -93,6 +93,23 @@ def test_plot_figure_and_final_return_table(sweep):
     assert sum(line.startswith("| algo=") for line in table) == 4
 
 
+def test_diagnostics_table_averages_the_leaders_diagnostics_over_training_and_seeds(sweep):
+    """Tables 4.1/4.2: only SMARL logs L_p, L_f, g_p, g_f; checked against the raw scalars."""
+    import csv
+
+    from smarl.plot import DIAGNOSTICS, diagnostics_table, find_runs, load_run
+
+    result = diagnostics_table(sweep, sweep / "diag")
+    assert result["groups"] == 1 and result["runs"] == 4
+    (row,) = list(csv.DictReader(open(result["csv"])))
+    assert row["algo.name"] == "smarl" and row["runs"] == "2" and row["agents"] == "2"
+    runs = [r for r in map(load_run, find_runs(sweep)) if r.config["algo.name"] == "smarl"]
+    for name in DIAGNOSTICS:  # the leader is firm0 (level 0)
+        per_seed = [r.scalars[f"train/{name}/{r.roles[0]}"].values.mean() for r in runs]
+        assert float(row[f"{name}_mean"]) == pytest.approx(np.mean(per_seed), rel=1e-6)
+    assert "‖g_f‖₁" in result["markdown"].read_text()
+
+
 def test_eval_reproduces_the_runs_final_evaluation(sweep, capsys):
     run_dir = next(p.parent for p in sweep.glob("*/summary.json") if "smarl" in p.parent.name)
     summary = json.loads((run_dir / "summary.json").read_text())

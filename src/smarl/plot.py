@@ -2,6 +2,7 @@
 
     smarl-plot outputs/multirun/2025-01-01_12-00-00            # a sweep (-m) folder
     smarl-plot outputs/runs --tag train/return --out figures   # any folder holding run folders
+    smarl-plot outputs/multirun/<sweep> --diagnostics         # thesis Tables 4.1/4.2
 
 Every run folder below the given folder (one with ``.hydra/config.yaml`` and ``tb/``) is read:
 its TensorBoard scalars through TensorBoard's own ``EventAccumulator`` (which also drops the
@@ -12,6 +13,11 @@ them (``algo``, ``schedule``, ``alpha``, ...), seeds excepted, as in the thesis'
 steps, one panel for the leaders (level-0 roles) and one for the followers (all lower levels;
 a panel shows the mean over its roles). The final returns (the last point of each curve: the
 final evaluation) go to a CSV and a markdown table, per group and role.
+
+``--diagnostics`` instead tabulates SMARL's leader diagnostics (SPEC 3.5; thesis Tables 4.1,
+4.2): per group, the mean over training of ``L_p``, ``L_f``, ``||g_p||_1`` and ``||g_f||_1`` of
+the leaders (level-0 roles), mean +- std over seeds; runs of different structures (e.g. N = 3,
+4, 5 agents) may be mixed there.
 
 Std is the sample standard deviation over the runs of a group (``ddof=1``; 0 for one run).
 """
@@ -276,6 +282,55 @@ def write_tables(rows: Sequence[dict[str, Any]], csv_path: Path, md_path: Path, 
     md_path.write_text("\n".join(lines) + "\n")
 
 
+DIAGNOSTICS = ("L_p", "L_f", "g_p_l1", "g_f_l1")  # train/<name>/<role>, SMARL's leaders
+
+
+def diagnostics_table(folder: str | Path, out: str | Path | None = None) -> dict[str, Any]:
+    """Tables 4.1/4.2: mean over training of each leader diagnostic, mean +- std over seeds."""
+    run_folders = find_runs(folder)
+    if not run_folders:
+        raise FileNotFoundError(f"no run folders (with .hydra/config.yaml and tb/) in {folder}")
+    runs = [load_run(path) for path in run_folders]
+    keys, groups = make_groups(runs)
+    rows = []
+    for group in groups:
+        per_run = []  # [runs, diagnostics]: each run's mean over its leaders and logged points
+        for run in group.runs:
+            leaders = [r for r, lv in zip(run.roles, run.levels, strict=True) if lv == 0]
+            values = []
+            for name in DIAGNOSTICS:
+                curves = [c for role in leaders if (c := run.role_curve(f"train/{name}", role))]
+                values.append(float(np.mean([c.values.mean() for c in curves])) if curves else None)
+            if None not in values:
+                per_run.append(values)
+        if not per_run:
+            continue
+        mean, std = mean_std(np.array(per_run))
+        row: dict[str, Any] = {"group": group.label, **{k: group.values[k] for k in keys}}
+        row["agents"] = len(group.runs[0].roles)
+        row["runs"] = len(per_run)
+        for name, m, s in zip(DIAGNOSTICS, mean, std, strict=True):
+            row[f"{name}_mean"], row[f"{name}_std"] = float(m), float(s)
+        rows.append(row)
+    if not rows:
+        raise ValueError(f"no run in {folder} logged SMARL's diagnostics (train/L_p, ...)")
+    out = Path(out) if out is not None else Path(folder) / "plots"
+    out.mkdir(parents=True, exist_ok=True)
+    csv_path, md_path = out / "diagnostics.csv", out / "diagnostics.md"
+    with open(csv_path, "w", newline="") as handle:
+        writer = csv.DictWriter(handle, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+    header = "| group | agents | runs | L_p | L_f | ‖g_p‖₁ | ‖g_f‖₁ |"
+    lines = ["Leader diagnostics, mean over training (mean ± sample std over seeds)", "", header]
+    lines.append("|---|---|---|---|---|---|---|")
+    for r in rows:
+        cells = [f"{r[f'{n}_mean']:.4g} ± {r[f'{n}_std']:.2g}" for n in DIAGNOSTICS]
+        lines.append(f"| {r['group']} | {r['agents']} | {r['runs']} | " + " | ".join(cells) + " |")
+    md_path.write_text("\n".join(lines) + "\n")
+    return {"csv": csv_path, "markdown": md_path, "groups": len(rows), "runs": len(runs)}
+
+
 def plot_folder(
     folder: str | Path, out: str | Path | None = None, tag: str = "eval/return"
 ) -> dict[str, Any]:
@@ -320,8 +375,18 @@ def main(argv: Sequence[str] | None = None) -> None:
     parser.add_argument(
         "--tag", default="eval/return", help="scalar to plot (default: %(default)s)"
     )
+    parser.add_argument(
+        "--diagnostics",
+        action="store_true",
+        help="SMARL's leader diagnostics table (thesis Tables 4.1, 4.2) instead of curves",
+    )
     args = parser.parse_args(argv)
     try:
+        if args.diagnostics:
+            result = diagnostics_table(args.folder, args.out)
+            print(f"{result['runs']} runs in {result['groups']} groups")
+            print(Path(result["markdown"]).read_text(), end="")
+            return
         result = plot_folder(args.folder, args.out, args.tag)
     except (FileNotFoundError, ValueError) as err:
         print(f"smarl-plot: error: {err}", file=sys.stderr)
