@@ -97,3 +97,21 @@ def test_optuna_sweep_runs_three_trials(tmp_path):
     assert 0.0 <= results["best_params"]["schedule.alpha"] <= 1.0
     objective = [sum(r["eval"]["return_mean"]) / len(r["eval"]["return_mean"]) for r in runs]
     assert math.isclose(results["best_value"], max(objective), rel_tol=1e-12)
+
+
+def test_a_cut_off_sweep_continues_where_it_stopped(tmp_path):
+    """The same sweep command with the same hydra.sweep.dir: finished jobs only re-report (from
+    their final checkpoint), a job killed after a checkpoint resumes from it."""
+    args = ("seed=0,1", "checkpoint_interval=320")
+    first = sweep(tmp_path, *args)
+    assert [run["process"]["resumed_from"] for run in first] == [None, None]
+    # job 1 "killed" after its 320-step checkpoint: its final checkpoint and summary are gone
+    job1 = sorted(p.parent for p in tmp_path.glob("*/summary.json"))[1]
+    (job1 / "summary.json").unlink()
+    for suffix in (".pt", ".json"):
+        (job1 / "checkpoints" / f"step_{640:012d}{suffix}").unlink()
+    again = sweep(tmp_path, *args)
+    assert again[0]["process"]["resumed_from"].endswith(f"step_{640:012d}.pt")
+    assert again[1]["process"]["resumed_from"].endswith(f"step_{320:012d}.pt")
+    for before, after in zip(first, again, strict=True):  # exact resume: the same results
+        assert after["eval"] == before["eval"] and after["env_steps"] == before["env_steps"]

@@ -20,8 +20,10 @@ import hydra
 from hydra import compose as hydra_compose
 from hydra import initialize_config_module
 from hydra.core.hydra_config import HydraConfig
+from hydra.types import RunMode
 from omegaconf import DictConfig
 
+from smarl.checkpoint import CHECKPOINT_DIR, list_checkpoints
 from smarl.config import RESUME_FREE_KEYS, ConfigError, register_schemas
 from smarl.registry import UnknownNameError
 
@@ -61,10 +63,17 @@ def run(cfg: DictConfig, run_dir: str | Path, resume: bool = False) -> dict:
 
 @hydra.main(version_base="1.3", config_path=f"pkg://{CONF_MODULE}", config_name="config")
 def _app(cfg: DictConfig) -> float:
+    hydra_cfg = HydraConfig.get()
     if cfg.resume is not None:  # main() pointed Hydra at the run folder and left .hydra/ alone
         summary = resume_run(Path(cfg.resume), progress=cfg.progress)
+    elif hydra_cfg.mode == RunMode.MULTIRUN:
+        # A sweep job whose folder already holds checkpoints (the same sweep command run again
+        # with the same hydra.sweep.dir) continues from them: a finished job only re-reports,
+        # a killed one resumes, so a cut-off sweep goes on where it stopped.
+        job_dir = Path(hydra_cfg.runtime.output_dir)
+        summary = run(cfg, job_dir, resume=bool(list_checkpoints(job_dir / CHECKPOINT_DIR)))
     else:
-        summary = run(cfg, HydraConfig.get().runtime.output_dir)
+        summary = run(cfg, hydra_cfg.runtime.output_dir)
     # The return value is what sweepers (e.g. Optuna) optimise: the mean final eval return.
     returns = summary["eval"]["return_mean"]
     return float(sum(returns) / len(returns))
