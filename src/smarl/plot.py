@@ -332,10 +332,15 @@ def diagnostics_table(folder: str | Path, out: str | Path | None = None) -> dict
 
 
 def plot_folder(
-    folder: str | Path, out: str | Path | None = None, tag: str = "eval/return"
+    folder: str | Path | Sequence[str | Path],
+    out: str | Path | None = None,
+    tag: str = "eval/return",
 ) -> dict[str, Any]:
-    """Figures and tables for the runs below ``folder``; returns the paths written."""
-    run_folders = find_runs(folder)
+    """Figures and tables for the runs below ``folder`` (or below each of several folders, e.g.
+    to compare groups of different sweeps); returns the paths written."""
+    folders = [folder] if isinstance(folder, str | Path) else list(folder)
+    run_folders = sorted({run for f in folders for run in find_runs(f)})
+    folder = folders[0]
     if not run_folders:
         raise FileNotFoundError(f"no run folders (with .hydra/config.yaml and tb/) in {folder}")
     runs = [load_run(path) for path in run_folders]
@@ -370,7 +375,9 @@ def main(argv: Sequence[str] | None = None) -> None:
     parser = argparse.ArgumentParser(
         prog="smarl-plot", description="Return curves (mean ± std over seeds) and final returns."
     )
-    parser.add_argument("folder", help="a multirun folder, or any folder holding run folders")
+    parser.add_argument(
+        "folder", nargs="+", help="a multirun folder, or any folders holding run folders"
+    )
     parser.add_argument("--out", default=None, help="output folder (default: <folder>/plots)")
     parser.add_argument(
         "--tag", default="eval/return", help="scalar to plot (default: %(default)s)"
@@ -383,7 +390,7 @@ def main(argv: Sequence[str] | None = None) -> None:
     args = parser.parse_args(argv)
     try:
         if args.diagnostics:
-            result = diagnostics_table(args.folder, args.out)
+            result = diagnostics_table(args.folder[0], args.out)
             print(f"{result['runs']} runs in {result['groups']} groups")
             print(Path(result["markdown"]).read_text(), end="")
             return

@@ -1,0 +1,115 @@
+"""The thesis's experiments (chapter 5, Figures 5.4-5.14) as resumable sweeps, and their figures.
+
+    python scripts/thesis.py run predator_prey static      # one group: a Hydra multirun sweep
+    python scripts/thesis.py run predator_prey all         # static, schedules, maddpg, exact
+    python scripts/thesis.py plot predator_prey            # figures + tables into results/
+    python scripts/thesis.py run highway_easy maddpg -- total_steps=50000 device=cuda
+
+Groups (3 seeds each, the env's preset, SMARL with the thesis's alpha_over_m + unit):
+``static`` alpha in {0, .25, .5, .75, 1} (Figs 5.4, 5.7, 5.10), ``schedules`` linear, exp, log,
+step, sigmoid (5.5, 5.8, 5.11, 5.13), ``maddpg`` (the baseline of 5.6, 5.9, 5.12, 5.14) and
+``exact`` (not in the thesis: SMARL with the exact Stackelberg gradient, static alpha 1).
+
+Sweeps run with the joblib launcher, 2 jobs at a time, into ``outputs/thesis/<env>/<group>``: run
+the same command again and a cut-off sweep continues where it stopped (README "Sweeps").
+``plot`` writes ``results/thesis/<env>/<group>/`` (``smarl-plot``: PNG, CSV, markdown) and the
+comparison ``results/thesis/<env>/compare/``: MADDPG, the best static and the best scheduled
+SMARL group (highest mean final leader return), plus ``exact``, with the config and seeds of
+every run in the tables.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import subprocess
+import sys
+from pathlib import Path
+
+SEEDS = "seed=0,1,2"
+GROUPS: dict[str, list[str]] = {
+    "static": ["algo=smarl", "schedule=static", "schedule.alpha=0,0.25,0.5,0.75,1.0"],
+    "schedules": ["algo=smarl", "schedule=linear,exp,log,step,sigmoid"],
+    "maddpg": ["algo=maddpg"],
+    "exact": [
+        "algo=smarl",
+        "algo.follower_scale=alpha",
+        "algo.follower_norm=none",
+        "schedule=static",
+        "schedule.alpha=1.0",
+    ],
+}
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def sweep_dir(env: str, group: str) -> Path:
+    return ROOT / "outputs" / "thesis" / env / group
+
+
+def results_dir(env: str, group: str) -> Path:
+    return ROOT / "results" / "thesis" / env / group
+
+
+def run_group(env: str, group: str, extra: list[str]) -> None:
+    command = [
+        "smarl-run",
+        "-m",
+        "hydra/launcher=parallel",
+        f"env={env}",
+        *GROUPS[group],
+        SEEDS,
+        "checkpoint_interval=25000",
+        *extra,
+        f"hydra.sweep.dir={sweep_dir(env, group)}",
+    ]
+    print("+", " ".join(command), flush=True)
+    subprocess.run(command, check=True, cwd=ROOT)
+
+
+def plot(folders: list[Path], out: Path) -> Path:
+    subprocess.run(["smarl-plot", *map(str, folders), "--out", str(out)], check=True, cwd=ROOT)
+    return out / "final_eval_return.csv"
+
+
+def best_group(env: str, group: str, table: Path) -> list[Path]:
+    """The run folders of the group with the highest mean final leader return."""
+    from smarl.plot import find_runs, group_keys, group_label, load_run
+
+    rows = [r for r in csv.DictReader(open(table)) if r["level"] == "0"]
+    best = max(rows, key=lambda r: float(r["final_mean"]))["group"]
+    runs = [load_run(p) for p in find_runs(sweep_dir(env, group))]
+    keys = group_keys(runs)
+    return [run.folder for run in runs if group_label(run, keys) == best]
+
+
+def plot_env(env: str) -> None:
+    done = [g for g in GROUPS if sweep_dir(env, g).is_dir()]
+    tables = {g: plot([sweep_dir(env, g)], results_dir(env, g)) for g in done}
+    compare: list[Path] = []
+    for group in done:
+        if group in ("static", "schedules"):
+            compare += best_group(env, group, tables[group])
+        else:
+            compare.append(sweep_dir(env, group))
+    plot(compare, results_dir(env, "compare"))
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command", required=True)
+    p_run = sub.add_parser("run", help="run one group's sweep (or all)")
+    p_run.add_argument("env")
+    p_run.add_argument("group", choices=[*GROUPS, "all"])
+    p_run.add_argument("overrides", nargs="*", help="Hydra overrides for every job (after --)")
+    p_plot = sub.add_parser("plot", help="figures and tables of an env's finished groups")
+    p_plot.add_argument("env")
+    args = parser.parse_args(argv)
+    if args.command == "run":
+        for group in GROUPS if args.group == "all" else [args.group]:
+            run_group(args.env, group, args.overrides)
+    else:
+        plot_env(args.env)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
