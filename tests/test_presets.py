@@ -39,7 +39,7 @@ def test_market_keeps_the_root_defaults(compose) -> None:
 def test_command_line_keys_win_over_the_preset(compose) -> None:
     cfg = compose(["env=keep_away", "algo.gamma=0.9", "batch_size=512"])
     assert cfg.algo.gamma == 0.9 and cfg.batch_size == 512
-    assert cfg.total_steps == 300000  # the rest of the preset stays
+    assert cfg.total_steps == 400000  # the rest of the preset stays
 
 
 def test_a_misspelt_key_is_still_rejected(compose) -> None:
