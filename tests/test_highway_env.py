@@ -20,7 +20,9 @@ OTHERS_DX = 6  # relative x of the first other learning vehicle; the next one 4 
 
 
 def make_env(num_envs: int = 1, **overrides: object) -> HighwayEnv:
-    return HighwayEnv(HighwayConfig(**overrides), num_envs)
+    """The bicycle variant's env (these tests predate the author dynamics, which
+    tests/test_highway_author.py covers); ``dynamics=...`` overrides it."""
+    return HighwayEnv(HighwayConfig(**{"dynamics": "bicycle", **overrides}), num_envs)
 
 
 def test_spec_is_role_based_with_one_level_per_role() -> None:
@@ -69,11 +71,12 @@ def test_overtake_swaps_roles() -> None:
     assert step.obs[0][0, OTHERS_DX].item() < 0.0 < step.obs[1][0, OTHERS_DX].item()
 
 
+@pytest.mark.parametrize("dynamics", ["bicycle", "author"])
 @pytest.mark.parametrize("n_agents", [2, 3])
-def test_step_contract_holds_in_random_rollouts(n_agents: int) -> None:
+def test_step_contract_holds_in_random_rollouts(n_agents: int, dynamics: str) -> None:
     """For every step and copy: actions, reward, next_obs, next_role and obs all describe
     the physical vehicles base.py says they describe."""
-    env = make_env(64, n_agents=n_agents, obstacle_offset=0.65)
+    env = make_env(64, n_agents=n_agents, obstacle_offset=0.65, dynamics=dynamics)
     generator = torch.Generator().manual_seed(0)
     obs = env.reset(seed=1)
     swaps = resets = 0
@@ -86,12 +89,14 @@ def test_step_contract_holds_in_random_rollouts(n_agents: int) -> None:
         ]
         step = env.step(actions)
         alive = ~step.done
+        # The author's substeps stop at a crash, so there a crash cuts the rate short.
+        full_step = alive | step.truncated if dynamics == "author" else slice(None)
         for k in range(n_agents):
             # The acceleration state of role k's vehicle moved by its own action only.
             expected = (obs[k][:, OWN_ACCEL] + actions[k][:, 0] * ACCEL_PER_STEP / 5.0).clamp(
                 -1.0, 1.0
             )
-            torch.testing.assert_close(step.next_obs[k][:, OWN_ACCEL], expected)
+            torch.testing.assert_close(step.next_obs[k][full_step, OWN_ACCEL], expected[full_step])
             speed_reward = step.next_obs[k][:, OWN_VX].clamp(0.0, 1.0) - 1.0
             crashed = step.info["crashed"][:, k]
             torch.testing.assert_close(

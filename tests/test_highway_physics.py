@@ -1,8 +1,11 @@
-"""Physics of the highway env (SPEC 5.4) on hand-made states: motion, collisions, respawn."""
+"""Physics of the highway env's bicycle variant on hand-made states: motion, collisions,
+respawn (the author dynamics: tests/test_highway_author.py)."""
 
 from __future__ import annotations
 
+import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -14,7 +17,8 @@ STEP_SECONDS = 0.25  # 9 substeps of 1/36 s
 
 
 def make_env(num_envs: int = 1, **overrides: object) -> HighwayEnv:
-    cfg = HighwayConfig(**{"n_agents": 1, "n_obstacles": 0, "n_observed_obstacles": 0, **overrides})
+    defaults = {"dynamics": "bicycle", "n_agents": 1, "n_obstacles": 0, "n_observed_obstacles": 0}
+    cfg = HighwayConfig(**{**defaults, **overrides})
     return HighwayEnv(cfg, num_envs)
 
 
@@ -287,3 +291,49 @@ def test_obstacles_left_behind_are_respawned_ahead() -> None:
     assert 5.0 <= speed[1].item() <= 7.0
     assert (y[1].item() / 2.5) % 1.0 == pytest.approx(0.5)  # easy: centred in a lane
     assert x[2].item() == pytest.approx(85.0 + 6.0 * STEP_SECONDS)  # 16.5 m behind: kept
+
+
+# ------------------------------------------------------------- the env before dynamics=author
+GOLDEN = Path(__file__).parent / "data" / "highway_bicycle_golden.json"
+
+
+def golden_rollout(overrides: dict, steer: float, steps: int = 300, copies: int = 16) -> dict:
+    """Per-step sums of what ``step`` returns over a seeded random rollout, and the final state.
+
+    ``tests/data/highway_bicycle_golden.json`` holds this function's output for the env as it
+    was before ``dynamics`` existed (commit 9a16a40, ``HighwayConfig(**overrides)``); random
+    actions with the steering scaled by ``steer`` (0.15: most episodes end in crashes, on and
+    off the road; 0: straight on, rear-end crashes only).
+    """
+    seed = 3
+    env = HighwayEnv(HighwayConfig(**{"dynamics": "bicycle", **overrides}), copies)
+    obs = env.reset(seed=seed)
+    generator = torch.Generator().manual_seed(seed)
+    record: dict = {key: [] for key in ("reward", "obs", "next_obs", "terminated", "next_role")}
+    record["obs0"] = [float(o.double().sum()) for o in obs]
+    for _ in range(steps):
+        actions = [torch.rand(copies, 2, generator=generator) * 2 - 1 for _ in obs]
+        step = env.step([a * torch.tensor([1.0, steer]) for a in actions])
+        record["reward"].append(float(step.reward.double().sum()))
+        record["obs"].append(sum(float(o.double().abs().sum()) for o in step.obs))
+        record["next_obs"].append(sum(float(o.double().abs().sum()) for o in step.next_obs))
+        record["terminated"].append(int(step.terminated.sum()))
+        roles = step.next_role * torch.arange(1, step.next_role.shape[1] + 1)
+        record["next_role"].append(int(roles.sum()))
+        obs = step.obs
+    record["final_state"] = {k: v.double().tolist() for k, v in vars(env.state).items()}
+    return record
+
+
+@pytest.mark.parametrize(
+    "case", ["easy_rate", "hard_rate_3agents", "easy_direct_heading", "easy_straight"]
+)
+def test_bicycle_dynamics_reproduce_the_env_before_the_author_dynamics(case: str) -> None:
+    expected = json.loads(GOLDEN.read_text())[case]
+    got = golden_rollout(expected["overrides"], expected["steer"])
+    for key in ("obs0", "reward", "obs", "next_obs"):
+        np.testing.assert_allclose(got[key], expected[key], rtol=1e-9, atol=1e-9, err_msg=key)
+    for key in ("terminated", "next_role"):
+        assert got[key] == expected[key], key
+    for name, value in expected["final_state"].items():
+        np.testing.assert_array_equal(got["final_state"][name], value, err_msg=name)
