@@ -12,17 +12,26 @@ from smarl.envs.highway import HighwayConfig, HighwayEnv
 from smarl.envs.highway_drivers import evaluate
 
 
-@pytest.fixture(scope="module", params=["rate", "direct"])
+@pytest.fixture(
+    scope="module", params=[("author", "rate"), ("bicycle", "rate"), ("bicycle", "direct")]
+)
 def easy_figures(request):
     torch.set_num_threads(1)
-    env = HighwayEnv(HighwayConfig(action_mode=request.param), num_envs=64)
-    return {driver: evaluate(env, driver) for driver in ("zero", "follow", "overtake")}
+    dynamics, action_mode = request.param
+    env = HighwayEnv(HighwayConfig(dynamics=dynamics, action_mode=action_mode), num_envs=64)
+    figures = {driver: evaluate(env, driver) for driver in ("zero", "follow", "overtake")}
+    return {"dynamics": dynamics, **figures}
 
 
 def test_following_never_crashes_and_beats_driving_blind(easy_figures):
     zero, follow = easy_figures["zero"], easy_figures["follow"]
     assert follow["crash_rate"] == 0.0
-    assert zero["crash_rate"] > 0.5  # a constant speed runs into the first slower obstacle
+    if easy_figures["dynamics"] == "author":
+        # the author's cars start at rest: zero actions stand still, the -240 trap, and
+        # obstacles never rear-end a learner, so standing still is safe (SPEC 5.4)
+        assert zero["crash_rate"] == 0.0 and zero["return/leader"] == pytest.approx(-240.0)
+    else:
+        assert zero["crash_rate"] > 0.5  # a constant speed runs into the first slower obstacle
     assert follow["return/leader"] > zero["return/leader"] + 50
 
 
@@ -46,7 +55,9 @@ def test_evaluation_reports_the_mean_episode_length():
 
     from smarl.runner import evaluate
 
-    cfg = HighwayConfig(n_obstacles=0, n_observed_obstacles=0, episode_length=30)
+    cfg = HighwayConfig(
+        dynamics="bicycle", n_obstacles=0, n_observed_obstacles=0, episode_length=30
+    )
     env = HighwayEnv(cfg, num_envs=8)
     algo = make_algo("maddpg", env.spec)
 

@@ -10,16 +10,21 @@ from pettingzoo.test import parallel_api_test
 from smarl.envs.pettingzoo_api import make_parallel_env
 
 
+@pytest.mark.parametrize("dynamics", ["author", "bicycle"])
 @pytest.mark.parametrize("name", ["highway_easy", "highway_hard"])
-def test_parallel_api(name: str) -> None:
+def test_parallel_api(name: str, dynamics: str) -> None:
     offset = 0.65 if name == "highway_hard" else 0.0
-    parallel_api_test(make_parallel_env(name, obstacle_offset=offset), num_cycles=300)
+    env = make_parallel_env(name, obstacle_offset=offset, dynamics=dynamics)
+    parallel_api_test(env, num_cycles=300)
 
 
-def test_physical_agents_keep_their_identity_through_an_overtake() -> None:
+@pytest.mark.parametrize("dynamics", ["author", "bicycle"])
+def test_physical_agents_keep_their_identity_through_an_overtake(dynamics: str) -> None:
     """PettingZoo agents are physical vehicles: after vehicle 0 overtakes, agent_0's
     observation is still vehicle 0's and its role label changes to the leader."""
-    env = make_parallel_env("highway_easy", render_mode="rgb_array", n_obstacles=0)
+    env = make_parallel_env(
+        "highway_easy", render_mode="rgb_array", n_obstacles=0, dynamics=dynamics
+    )
     env.reset(seed=0)
     highway = env.env
     highway.set_state(

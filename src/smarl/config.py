@@ -67,6 +67,10 @@ class AlgoConfig:
     # Both learning rates decay linearly to lr_final times their start value over total_steps
     # (1 = constant): less SGD jitter at the end, so the final policies sit on the fixed point.
     lr_final: float = 1.0
+    # L2 penalty on the critics' parameters, added to the critic loss as critic_l2 / 2 *
+    # ||theta||^2 (Adam's coupled weight_decay); the thesis's critic_l2_reg 1e-2 (SPEC 6,
+    # author's code). 0 = none.
+    critic_l2: float = 0.0
     gamma: float = 0.95
     tau: float = 0.01  # Polyak rate: theta' <- tau * theta + (1 - tau) * theta'
     grad_clip: float = 0.5  # max L2 norm per agent's gradient; 0 disables clipping

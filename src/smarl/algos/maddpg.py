@@ -43,10 +43,10 @@ class MaddpgConfig(AlgoConfig):
     name: str = "maddpg"
 
 
-def make_adam(params: Any, lr: float) -> torch.optim.Adam:
+def make_adam(params: Any, lr: float, weight_decay: float = 0.0) -> torch.optim.Adam:
     """Adam with the fused kernel (one op for all parameters: several times faster for the
     small networks used here than the per-tensor loop)."""
-    return torch.optim.Adam(params, lr=lr, fused=True)
+    return torch.optim.Adam(params, lr=lr, weight_decay=weight_decay, fused=True)
 
 
 def reorder_to_next_roles(next_obs: list[Tensor], next_role: Tensor | None) -> list[Tensor]:
@@ -91,7 +91,7 @@ class MADDPG(Algorithm):
         self.target_critic = copy.deepcopy(self.critic).requires_grad_(False)
         # Adam is elementwise: one optimiser over all actors equals one optimiser per actor.
         self.actor_opt = make_adam(self.actor_param_groups(), cfg.actor_lr)
-        self.critic_opt = make_adam(self.critic.parameters(), cfg.critic_lr)
+        self.critic_opt = make_adam(self.critic.parameters(), cfg.critic_lr, cfg.critic_l2)
         # the configured (start) learning rates, which lr_final decays from; kept outside the
         # optimisers' param_groups, so that loading an optimiser state does not replace them
         self.base_lrs = [

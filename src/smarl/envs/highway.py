@@ -537,16 +537,18 @@ class HighwayEnv(BatchedEnv):
             s.speed[n_agents:].copy_(obstacle_speed)
             s.x[n_agents:].addcmul_(obstacle_speed, live_dt)
 
-    def _agent_lanes(self) -> Tensor:
-        """``[A, B]`` long: the lane whose centre is nearest to each learning vehicle."""
-        lane = self._sim.y[: self.n_agents].div(self.cfg.lane_width).floor_()
+    def _lanes(self) -> Tensor:
+        """``[V, B]`` long: the lane whose centre is nearest to each vehicle (the author's
+        ``lane_id - 1``; an obstacle's is its spawn lane, as its offset keeps it inside)."""
+        lane = self._sim.y.div(self.cfg.lane_width).floor_()
         return lane.clamp_(0, self.cfg.n_lanes - 1).long()
 
     def _obstacle_speeds(self) -> Tensor:
         """``[n_obstacles, B]``: ``min(cruise speed, speed of the nearest learning vehicle
         ahead in the obstacle's lane)`` (the author's ``Obstacle.update``; SPEC 5.4)."""
         s, n_agents = self._sim, self.n_agents
-        same_lane = self._agent_lanes()[:, None] == self._obstacle_lane[None]  # [A, O, B]
+        lanes = self._lanes()
+        same_lane = lanes[:n_agents, None] == lanes[None, n_agents:]  # [A, O, B]
         gap = s.x[:n_agents, None] - s.x[None, n_agents:]  # [A, O, B]: learner ahead if > 0
         ahead = same_lane.logical_and_(gap > 0)
         nearest = gap.masked_fill_(~ahead, math.inf).argmin(dim=0)  # [O, B]

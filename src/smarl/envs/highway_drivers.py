@@ -1,7 +1,7 @@
 """Hand-written highway drivers, for scale: what the learned policies' returns compare with.
 
     python -m smarl.envs.highway_drivers [--env highway_easy|highway_hard] [--copies 512]
-        [--action-mode rate|direct]
+        [--action-mode rate|direct] [--dynamics author|bicycle]
 
 Prints, per driver, the mean return of each role over ``--copies`` whole episodes (one per
 copy), the fraction of episodes that ended in a crash and the mean forward speed [m/s]:
@@ -29,6 +29,7 @@ from smarl.envs.highway import HighwayConfig, HighwayEnv
 
 LOOKAHEAD = 200.0  # m: a free lane's gap
 HARD_OFFSET = 0.65  # m: conf/env/highway_hard.yaml's obstacle_offset
+GAP_LENGTHS = 12.0 / 4.5  # following gap in car lengths
 
 
 def lane_gaps(env: HighwayEnv) -> tuple[torch.Tensor, torch.Tensor]:
@@ -38,8 +39,8 @@ def lane_gaps(env: HighwayEnv) -> tuple[torch.Tensor, torch.Tensor]:
     a = env.n_agents
     centres = (torch.arange(cfg.n_lanes) + 0.5) * cfg.lane_width  # [L]
     dx = s.x[:, None, :] - s.x[:, :a, None]  # [B, A, V]: others relative to each agent
-    in_lane = (s.y[:, None, :, None] - centres).abs() < 0.5 * cfg.lane_width + cfg.vehicle_width
-    ahead = (dx > -cfg.vehicle_length)[..., None] & in_lane  # [B, A, V, L]
+    in_lane = (s.y[:, None, :, None] - centres).abs() < 0.5 * cfg.lane_width + env.vehicle_width
+    ahead = (dx > -env.vehicle_length)[..., None] & in_lane  # [B, A, V, L]
     ahead &= ~torch.eye(a, s.x.shape[1], dtype=torch.bool)[None, :, :, None]  # not itself
     gap = torch.where(ahead, dx[..., None], torch.full_like(ahead, LOOKAHEAD, dtype=dx.dtype))
     gap, nearest = gap.min(dim=2)  # [B, A, L]
@@ -76,15 +77,20 @@ def drive(env: HighwayEnv, overtake: bool) -> torch.Tensor:
         lead_speed.gather(2, lane[..., None]).squeeze(2),
         lead_speed.gather(2, target[..., None]).squeeze(2),
     )
-    # speed: approach the vehicle ahead down to a 12 m gap, never above max_speed
-    v_des = (target_lead + 0.4 * (target_gap - 12.0)).clamp(0.0, cfg.max_speed)
+    # speed: approach the vehicle ahead down to a gap of 2.7 car lengths (12 m for the
+    # bicycle's 4.5 m cars, 6.3 m for the author's 2.375 m ones), never above max_speed
+    min_gap = GAP_LENGTHS * env.vehicle_length
+    v_des = (target_lead + 0.4 * (target_gap - min_gap)).clamp(0.0, cfg.max_speed)
     a_des = (1.5 * (v_des - speed)).clamp(-cfg.max_acceleration, cfg.max_acceleration)
     per_action = cfg.substeps / cfg.physics_hz  # s per action
-    # steering: a lateral speed towards the target lane's centre (at most 1.5 m/s and 0.1 rad), its
-    # heading reached in about 0.3 s (bicycle model: heading' ~= v * steering / wheelbase)
+    # steering: a lateral speed towards the target lane's centre (at most 1.5 m/s)
     moving = speed.clamp(min=1.0)
-    psi_des = ((-0.8 * (x_y - y_target)).clamp(-1.5, 1.5) / moving).clamp(-0.1, 0.1)
-    delta_des = (cfg.wheelbase * (psi_des - heading) / (0.3 * moving)).clamp(-0.3, 0.3)
+    lateral_des = (-0.8 * (x_y - y_target)).clamp(-1.5, 1.5)
+    if env.author:  # lateral speed = 2 v tan(steering) / wheelbase, heading always 0
+        delta_des = torch.atan(lateral_des * cfg.wheelbase / (2.0 * moving)).clamp(-0.3, 0.3)
+    else:  # its heading reached in about 0.3 s (heading' ~= v * steering / wheelbase)
+        psi_des = (lateral_des / moving).clamp(-0.1, 0.1)
+        delta_des = (cfg.wheelbase * (psi_des - heading) / (0.3 * moving)).clamp(-0.3, 0.3)
     if cfg.action_mode == "direct":
         a0 = a_des / cfg.max_acceleration
         a1 = delta_des / math.radians(cfg.max_steering)
@@ -131,12 +137,15 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--env", default="highway_easy", choices=["highway_easy", "highway_hard"])
     parser.add_argument("--action-mode", default="rate", choices=["rate", "direct"])
+    parser.add_argument("--dynamics", default="author", choices=["author", "bicycle"])
     parser.add_argument("--copies", type=int, default=512)
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()
     torch.set_num_threads(1)
     offset = HighwayConfig.obstacle_offset if args.env == "highway_easy" else HARD_OFFSET
-    cfg = HighwayConfig(name=args.env, obstacle_offset=offset, action_mode=args.action_mode)
+    cfg = HighwayConfig(
+        name=args.env, obstacle_offset=offset, action_mode=args.action_mode, dynamics=args.dynamics
+    )
     env = HighwayEnv(cfg, args.copies)
     for driver in DRIVERS:
         figures = evaluate(env, driver, args.seed)

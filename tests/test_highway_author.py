@@ -1,0 +1,242 @@
+"""The thesis author's highway dynamics (SPEC 5.4, ``dynamics=author``) on hand-made states:
+lateral motion and its clamp, axis-aligned collisions, obstacles that never rear-end a
+learner, the starting scene, respawns, easy vs hard offsets, rate actions, the early stop of
+a step's substeps and the leader's controls in the followers' observations."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+import torch
+
+from smarl.envs.highway import HighwayConfig, HighwayEnv
+
+DT = 1.0 / 36.0
+STEP_SECONDS = 9 * DT
+WHEELBASE = 4.0
+LENGTH, WIDTH = 2.375, 1.1875  # the author's 76 x 38 px at 32 px per m
+PROGRESS, OWN_Y = 2, 3  # own-feature columns: x / (20 m/s * 60 s), (y - 3.75) / 3.75
+
+
+def make_env(num_envs: int = 1, **overrides: object) -> HighwayEnv:
+    defaults = {"dynamics": "author", "n_agents": 1, "n_obstacles": 0, "n_observed_obstacles": 0}
+    return HighwayEnv(HighwayConfig(**{**defaults, **overrides}), num_envs)
+
+
+def hold(env: HighwayEnv, steps: int) -> list:
+    """Zero actions (rates): acceleration and steering stay as they are."""
+    zero = [torch.zeros(env.num_envs, 2)] * env.n_agents
+    return [env.step(zero) for _ in range(steps)]
+
+
+@pytest.mark.parametrize("steering_deg", [4.0, -4.0, 12.0])
+def test_constant_speed_and_steering_move_sideways_at_the_formula_until_the_clamp(
+    steering_deg: float,
+) -> None:
+    speed, y0, delta = 8.0, 3.75, math.radians(steering_deg)
+    env = make_env()
+    env.set_state(x=0.0, y=y0, speed=speed, acceleration=0.0, steering=delta)
+    lateral = 2.0 * speed * math.tan(delta) / WHEELBASE  # m/s; positive = towards larger y
+    clamp = 7.0 if delta > 0 else 1.0
+    for k in range(1, 17):
+        step = hold(env, 1)[0]
+        assert not step.done.any()  # the road edge is no crash
+        expected_y = y0 + lateral * k * STEP_SECONDS
+        expected_y = min(expected_y, 7.0) if delta > 0 else max(expected_y, 1.0)
+        assert env.state.y.item() == pytest.approx(expected_y, abs=1e-4)
+        assert env.state.x.item() == pytest.approx(speed * k * STEP_SECONDS, abs=1e-4)
+        assert env.state.heading.item() == 0.0  # the heading never changes
+    if abs(lateral) * 16 * STEP_SECONDS > 3.25:
+        assert env.state.y.item() == clamp
+
+
+@pytest.mark.parametrize(("y", "steer"), [(1.0, -1.0), (7.0, 1.0)])
+def test_driving_into_the_clamp_at_full_speed_never_crashes(y: float, steer: float) -> None:
+    env = make_env()
+    env.set_state(x=0.0, y=y, speed=20.0, acceleration=0.0, steering=0.0)
+    for _ in range(40):  # full steering rate into the edge, then held at 30 degrees
+        step = env.step([torch.tensor([[0.0, steer]])])
+        assert not step.done.any() and step.reward.item() == 0.0
+    assert env.state.y.item() == y
+    assert env.state.steering.item() == pytest.approx(math.copysign(math.radians(30.0), steer))
+
+
+def test_rate_actions_are_integrated_per_substep_and_clipped() -> None:
+    env = make_env()
+    env.set_state(x=0.0, y=3.75, speed=10.0, acceleration=0.0, steering=0.0)
+    env.step([torch.tensor([[1.0, -1.0]])])
+    s = env.state
+    assert s.acceleration.item() == pytest.approx(5.0 * STEP_SECONDS)  # 5 m/s^3 for 0.25 s
+    assert s.steering.item() == pytest.approx(-math.radians(30.0 * STEP_SECONDS))  # 30 deg/s
+    # speed += acceleration dt after each substep's rate: sum_k (5 k dt) dt
+    assert s.speed.item() == pytest.approx(10.0 + 5.0 * DT * DT * 45, abs=1e-5)
+    env.set_state(acceleration=4.9, steering=math.radians(-29.5))
+    env.step([torch.tensor([[1.0, -1.0]])])
+    assert s.acceleration.item() == pytest.approx(5.0)
+    assert s.steering.item() == pytest.approx(-math.radians(30.0))
+    assert s.heading.item() == 0.0
+
+
+def test_vehicles_are_axis_aligned_rectangles() -> None:
+    env = make_env(n_obstacles=1, n_observed_obstacles=1)
+    for dx, dy, hit in [
+        (2.3, 0.0, True),
+        (2.4, 0.0, False),
+        (0.0, 1.18, True),
+        (0.0, 1.2, False),
+        (2.3, 1.18, True),
+        (-2.3, -1.18, True),
+        (2.4, 1.18, False),
+    ]:
+        env.set_state(x=torch.tensor([[0.0, dx]]), y=torch.tensor([[3.75, 3.75 + dy]]))
+        assert env.crashed_vehicles().item() is hit, (dx, dy)
+
+
+def test_an_obstacle_behind_a_stopped_learner_stops_behind_it() -> None:
+    """The obstacle in lane 0 closes on a learner that brakes to a stop: it drives at most at
+    the learner's speed, so it never hits it; the obstacle in lane 1 keeps its speed."""
+    env = make_env(n_obstacles=2, n_observed_obstacles=2)
+    env.set_state(
+        x=torch.tensor([[15.0, 10.0, 5.0]]),  # obstacles within 12.375 m behind: not respawned
+        y=torch.tensor([[1.25, 1.25, 3.75]]),
+        speed=torch.tensor([[6.0, 7.0, 7.0]]),
+        cruise_speed=7.0,
+        acceleration=-5.0,
+        steering=0.0,
+    )
+    for _ in range(40):
+        assert not hold(env, 1)[0].done.any()
+    x, speed = env.state.x[0], env.state.speed[0]
+    assert speed[0].item() == 0.0 and speed[1].item() == 0.0  # learner stopped, so did it
+    assert 0.0 < x[0].item() - x[1].item() <= 5.0  # right behind it, never closer than at start
+    assert speed[2].item() == 7.0  # another lane: its own speed
+    assert x[2].item() == pytest.approx(5.0 + 7.0 * 40 * STEP_SECONDS, abs=1e-3)
+
+
+def test_an_obstacle_drives_at_the_nearest_slower_learner_ahead_in_its_lane() -> None:
+    env = make_env(n_agents=2, n_obstacles=1, n_observed_obstacles=1)
+    env.set_state(
+        x=torch.tensor([[60.0, 54.0, 50.0]]),
+        y=torch.tensor([[3.75, 3.9, 3.75]]),  # both learners nearest to lane 1's centre
+        speed=torch.tensor([[2.0, 6.5, 7.0]]),
+        cruise_speed=7.0,
+        acceleration=0.0,
+        steering=0.0,
+    )
+    hold(env, 1)
+    assert env.state.speed[0, 2].item() == pytest.approx(6.5)  # the nearer learner, not 2.0
+    env.set_state(speed=torch.tensor([[2.0, 9.0, 7.0]]))
+    hold(env, 1)
+    assert env.state.speed[0, 2].item() == pytest.approx(7.0)  # faster learner: cruise speed
+
+
+def test_a_crash_stops_the_steps_remaining_substeps() -> None:
+    """Vehicle 0 rear-ends the obstacle in the first substep; vehicle 1, alone in lane 2,
+    moves one substep only, and next_obs and the reward show that frozen scene."""
+    env = make_env(n_agents=2, n_obstacles=1, n_observed_obstacles=1)
+    env.set_state(
+        x=torch.tensor([[0.0, -5.0, 2.4]]),
+        y=torch.tensor([[1.25, 6.25, 1.25]]),
+        speed=torch.tensor([[20.0, 10.0, 7.0]]),
+        cruise_speed=7.0,
+        acceleration=torch.tensor([[0.0, 4.0]]),
+        steering=0.0,
+    )
+    step = env.step([torch.zeros(1, 2)] * 2)
+    assert step.done.item() and step.terminated.tolist() == [[True, False]]
+    follower_speed = 10.0 + 4.0 * DT  # one substep of 4 m/s^2
+    follower_x = -5.0 + follower_speed * DT
+    assert step.next_obs[1][0, PROGRESS].item() * 1200.0 == pytest.approx(follower_x, abs=1e-4)
+    assert step.reward[0, 1].item() == pytest.approx(follower_speed / 20.0 - 1.0, abs=1e-6)
+    assert step.reward[0, 0].item() == -250.0
+
+
+def test_episodes_start_at_rest_in_the_authors_formation() -> None:
+    env = make_env(256, n_agents=5, n_obstacles=3, n_observed_obstacles=3)
+    env.reset(seed=0)
+    s = env.state
+    assert s.x[:, :5].unique(dim=0).tolist() == [[10.0, 10.0, 7.5, 5.0, 5.0]]
+    assert s.y[:, :5].unique(dim=0).tolist() == [[1.25, 6.25, 3.75, 1.25, 6.25]]
+    assert (s.speed[:, :5] == 0).all()
+    # obstacle k in lane k, 70-100 ahead of the leader (x = 10), 5-7 m/s
+    assert s.y[:, 5:].unique(dim=0).tolist() == [[1.25, 3.75, 6.25]]
+    assert ((s.x[:, 5:] >= 80.0) & (s.x[:, 5:] <= 110.0)).all()
+    assert ((s.speed[:, 5:] >= 5.0) & (s.speed[:, 5:] <= 7.0)).all()
+    assert torch.equal(s.cruise_speed, s.speed[:, 5:])
+    assert env.vehicle_of_role[:, 0].eq(0).all()  # tie at x = 10: the lower index leads
+
+
+def test_obstacles_left_behind_the_leader_are_respawned_in_their_lane() -> None:
+    env = make_env(n_agents=2, n_obstacles=3, n_observed_obstacles=3)
+    env.set_state(
+        x=torch.tensor([[100.0, 50.0, 87.0, 89.0, 150.0]]),
+        y=torch.tensor([[3.75, 6.25, 1.25, 3.75, 6.25]]),
+        speed=torch.tensor([[0.0, 0.0, 0.0, 0.0, 6.0]]),
+        cruise_speed=torch.tensor([[0.0, 0.0, 6.0]]),
+        acceleration=0.0,
+        steering=0.0,
+    )
+    hold(env, 1)
+    x, y = env.state.x[0], env.state.y[0]
+    assert 170.0 <= x[2].item() <= 200.0 and y[2].item() == 1.25  # 13 m behind: respawned
+    assert x[3].item() == 89.0  # 11 m behind the leader: kept, though far behind no one else
+    assert x[4].item() == pytest.approx(150.0 + 6.0 * STEP_SECONDS)
+
+
+@pytest.mark.parametrize(("offset", "centred"), [(0.0, True), (0.65, False)])
+def test_easy_obstacles_are_centred_and_hard_ones_offset(offset: float, centred: bool) -> None:
+    env = make_env(512, n_obstacles=3, n_observed_obstacles=3, obstacle_offset=offset)
+    env.reset(seed=0)
+    lane_centres = torch.tensor([1.25, 3.75, 6.25])
+    deviation = env.state.y[:, 1:] - lane_centres
+    if centred:
+        assert (deviation == 0).all()
+    else:
+        assert deviation.abs().max().item() <= 0.65 and deviation.abs().mean().item() > 0.2
+        # still inside the own lane: the 1.1875 m car stays within its 2.5 m lane
+        assert (deviation.abs() + WIDTH / 2 <= 1.25 + 1e-6).all()
+
+
+def test_followers_observe_the_leaders_acceleration_and_steering() -> None:
+    env = make_env(n_agents=3, n_obstacles=1, n_observed_obstacles=1)
+    assert env.spec.obs_dims == (6 + 4 * 2 + 4 + 2,) * 3
+    env.set_state(
+        x=torch.tensor([[30.0, 20.0, 10.0, 200.0]]),
+        y=torch.tensor([[1.25, 3.75, 6.25, 1.25]]),
+        speed=5.0,
+        acceleration=torch.tensor([[2.5, -1.0, 3.0]]),
+        steering=torch.tensor([[math.radians(-15.0), 0.1, 0.2]]),
+    )
+    obs = env.observe()  # role order: vehicles 0 (leader), 1, 2
+    assert obs[0][0, -2:].tolist() == [0.0, 0.0]
+    for follower in obs[1:]:
+        assert follower[0, -2:].tolist() == pytest.approx([0.5, -0.5])
+    bicycle = HighwayEnv(HighwayConfig(dynamics="bicycle", n_agents=3), 1)
+    assert bicycle.spec.obs_dims == (6 + 4 * 2 + 4 * 3,) * 3  # today's observation
+    on = HighwayEnv(HighwayConfig(dynamics="bicycle", observe_leader_controls=True), 1)
+    assert on.spec.obs_dims == (6 + 4 + 12 + 2,) * 2
+
+
+def test_observed_lateral_speed_is_the_one_that_moves_the_car() -> None:
+    env = make_env(n_agents=2)
+    delta = math.radians(10.0)
+    env.set_state(
+        x=torch.tensor([[10.0, 0.0]]),
+        y=torch.tensor([[3.75, 1.25]]),
+        speed=8.0,
+        acceleration=0.0,
+        steering=torch.tensor([[delta, 0.0]]),
+    )
+    lateral = 2.0 * 8.0 * math.tan(delta) / WHEELBASE
+    leader, follower = env.observe()
+    assert leader[0, 5].item() == pytest.approx(lateral / 20.0)  # own vy / max_speed
+    assert follower[0, 6 + 3].item() == pytest.approx(lateral / 20.0)  # relative vy of it
+    y_before = leader[0, OWN_Y].item() * 3.75 + 3.75
+    hold(env, 1)
+    assert env.state.y[0, 0].item() - y_before == pytest.approx(lateral * STEP_SECONDS, abs=1e-5)
+
+
+def test_unknown_dynamics_lists_the_valid_ones() -> None:
+    with pytest.raises(ValueError, match="dynamics must be one of author, bicycle, got 'boat'"):
+        make_env(dynamics="boat")
