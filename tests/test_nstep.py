@@ -7,7 +7,7 @@ import torch
 from conftest import make_algo, make_spec, random_batch
 
 from smarl.buffer import ReplayBuffer
-from smarl.envs.highway import HighwayConfig, HighwayEnv
+from smarl.envs.highway import BicycleDynamics, HighwayConfig, HighwayEnv
 from smarl.nstep import NStepWindow, StepRecord
 
 
@@ -60,7 +60,9 @@ def test_n_equal_1_rows_are_the_steps_themselves():
 
 def highway_rollout(n_step, gamma, steps=60, copies=64):
     """Random driving on a short-episode highway; every step kept for the brute force."""
-    cfg = HighwayConfig(episode_length=9, agent_spawn_jitter=2.0, n_obstacles=2)
+    # the bicycle variant: cars that leave the road end episodes (crashes) at random times
+    bicycle = BicycleDynamics(agent_spawn_jitter=2.0)
+    cfg = HighwayConfig(dynamics="bicycle", bicycle=bicycle, episode_length=9, n_obstacles=2)
     env = HighwayEnv(cfg, copies)
     env.reset(seed=3)
     g = torch.Generator().manual_seed(0)
