@@ -252,21 +252,23 @@ def test_training_runs_end_to_end_on_highway_easy(compose, tmp_path, algo_name: 
 
 
 def test_highway_experiment_config(compose) -> None:
-    """``+experiment=highway`` sets the measured CPU-sized settings (thesis rates, 2 x 128 nets,
-    gamma 0.99, 5-step rows, bounded bootstrap, direct actions, a tenth of the noise on the
-    steering, policy warm-up; README "Highway"); choices and keys on the
-    command line win over the experiment's."""
+    """``+experiment=highway`` sets the measured CPU-sized settings (docs/highway.md): the
+    author dynamics, the thesis's cadence (0.025 updates per env step, 64 copies) at batch
+    512, thesis rates, 2 x 128 nets, gamma 0.99, direct actions, and none of the bicycle
+    variant's stabilisers; choices and keys on the command line win over the experiment's."""
     cfg = compose(["+experiment=highway"])
     assert (cfg.algo.name, cfg.env.name, cfg.schedule.name) == ("maddpg", "highway_easy", "linear")
+    assert cfg.env.dynamics == "author" and cfg.env.action_mode == "direct"
     assert list(cfg.algo.actor_hidden) == [128] * 2 and list(cfg.algo.critic_hidden) == [128] * 2
     assert (cfg.algo.activation, cfg.algo.gamma, cfg.algo.tau) == ("relu", 0.99, 0.01)
     assert (cfg.algo.actor_lr, cfg.algo.critic_lr, cfg.algo.lr_final) == (1e-4, 1e-3, 1.0)
-    assert (cfg.algo.noise_std, cfg.algo.noise_std_final, cfg.updates_per_step) == (0.15, 0.02, 0.5)
-    assert (cfg.n_step, cfg.algo.target_noise, cfg.algo.twin_critics) == (5, 0.2, False)
-    assert cfg.algo.bound_bootstrap and cfg.env.observe_heading
-    assert (cfg.env.action_mode, cfg.warmup_actions) == ("direct", "policy")
-    assert list(cfg.algo.noise_scale) == [1.0, 0.1]
-    assert cfg.total_steps == 100_000 and cfg.buffer_size >= cfg.total_steps
+    assert (cfg.algo.noise_std, cfg.algo.noise_std_final) == (0.15, 0.02)
+    assert (cfg.updates_per_step, cfg.batch_size, cfg.num_envs) == (0.025, 512, 64)
+    # the bicycle's stabilisers left the preset (no measurable effect in author dynamics)
+    assert (cfg.n_step, cfg.algo.target_noise, cfg.algo.twin_critics) == (1, 0.0, False)
+    assert not cfg.algo.bound_bootstrap and not cfg.env.observe_heading
+    assert cfg.warmup_actions == "uniform" and cfg.algo.noise_scale is None
+    assert cfg.total_steps == 200_000 and cfg.buffer_size >= cfg.total_steps
     validate(cfg)
     cfg = compose(["+experiment=highway", "algo=smarl", "env=highway_hard", "total_steps=123"])
     assert (cfg.algo.name, cfg.env.name, cfg.total_steps) == ("smarl", "highway_hard", 123)

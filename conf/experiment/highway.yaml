@@ -1,68 +1,48 @@
 # @package _global_
-# Highway training (SPEC 5.4, 6; thesis 5.1.2, Table 5.1), sized for a 2-core CPU:
-#   smarl-run +experiment=highway algo=smarl schedule=linear                  # README curve
+# Highway training in the author's dynamics (SPEC 5.4), the thesis's cadence (SPEC 6: many env
+# steps per update) sized for a 2-core CPU (~3 minutes a run here when the machine is quiet):
+#   smarl-run +experiment=highway algo=smarl                                  # SMARL, linear schedule
 #   smarl-run +experiment=highway algo=maddpg                                 # the baseline
-# Every departure from the thesis's settings below was measured (README "Highway", items
-# 1-7 there); command-line keys win.
+# docs/highway.md has the ladder these settings were measured on and which of the bicycle
+# variant's stabilisers (docs/highway-bicycle-log.md) left this file and why; command-line keys
+# win.
 defaults:
   - override /env: highway_easy
   - override /schedule: linear
 
-total_steps: 100000       # ~12 min here (2 runs side by side on the 2-core machine)
-num_envs: 16              # 16 copies: 240-step episodes, so several hundred episodes in a run
-batch_size: 256
-buffer_size: 200000       # holds the whole run
-warmup_steps: 5000        # no updates for the first 5000 steps ...
-# ... acting with the untrained policies and their noise: uniform random actions steer off
-# the road within 2 steps (half the warm-up rows were crashes, every moving state looked lethal)
-warmup_actions: policy
-updates_per_step: 0.5     # cheap 2 x 128 updates: 47.5k of them
-# Replay rows of 5 steps along each vehicle (smarl/nstep.py): the speed rewards of 5 steps
-# in one target, and a critic's bias re-enters its targets discounted by gamma^5 (item 3).
-n_step: 5
-eval_interval: 5000
-eval_episodes: 64         # 64 greedy episodes: with 16, one crash more or less moved the mean by 15
-log_interval: 2000
-checkpoint_interval: 10000  # keeps every 10k policy for smarl-eval / smarl-diagnose
-keep_checkpoints: 15
+total_steps: 200000
+num_envs: 64              # 64 copies: env steps are cheap, updates are the cost
+# Thesis cadence: 0.025 updates per env step (6 updates per 240-step episode), i.e. 40 env
+# samples per update; batch 512 instead of the thesis's 1440 (~3x cheaper updates here).
+updates_per_step: 0.025
+batch_size: 512
+buffer_size: 1000000      # thesis; holds the whole run
+warmup_steps: 10000       # uniform random actions: no road edge to crash into any more
+eval_interval: 25000
+eval_episodes: 64         # 64 greedy episodes per evaluation
+log_interval: 5000
+checkpoint_interval: 50000  # keeps every 50k policy for smarl-eval / smarl-diagnose
+keep_checkpoints: 4
 
 env:
   # Actions set acceleration and steering (highway-env's ContinuousAction; our option). With
-  # the author's rates (action_mode: rate) every run so far learnt to stand still: once the
-  # acceleration state is at -5 m/s^2, no action noise brings it back above 0 (item 5).
+  # the author's rates every highway_easy run stood still by 50k steps (docs/highway.md): a
+  # car braking at -5 m/s^2 at 0 m/s needs many steps of positive actions to move again.
   action_mode: direct
-  # The own heading in the observation (our option; SPEC 5.4's velocity shows it only as
-  # vy = v sin(heading), nearly nothing at low speed, where lane keeping starts).
-  observe_heading: true
 
 algo:
-  # 2 x 128 instead of the thesis's 4 x 256: ~5x cheaper updates on this CPU (the thesis's
-  # 4 x 256 gave 5-10 updates/s here).
+  # 2 x 128 instead of the thesis's 4 x 256: ~5x cheaper updates on this CPU.
   actor_hidden: [128, 128]
   critic_hidden: [128, 128]
   activation: relu          # thesis
   actor_lr: 1.0e-4          # thesis
   critic_lr: 1.0e-3         # thesis
-  # gamma 0.99 (thesis). Rewards are <= 0 and a crash (-250) ends the episode, so in the
-  # discounted objective standing still is worth -1/(1-gamma), a crash -250 and driving
-  # safely at v m/s -(1 - v/20)/(1-gamma). At 0.99 every run so far learnt to stand still
-  # (item 5); 0.997 and 0.999 left that plateau and learnt to crash on purpose instead
-  # (items 6, 7): open, see README "Highway".
-  gamma: 0.99
+  gamma: 0.99               # thesis (0.995 was worse, docs/highway.md)
   tau: 0.01                 # thesis
-  # TD3's target policy smoothing against actors exploiting narrow critic peaks; one critic
-  # per role (clipped double-Q's minimum was a bias amplified to -90 here, item 2).
-  target_noise: 0.2
-  twin_critics: false
-  # Q' clipped to the range the rewards allow (<= 0): a follower critic extrapolated to
-  # +25,000 on states it never trains on, and the leader bootstrapped from it (item 4).
-  bound_bootstrap: true
-  # Gaussian action noise 0.15 -> 0.02 over the first half, a tenth of it on the steering
-  # (also for the target smoothing): 0.15 is 4.5 deg of steering, whose heading random walk
-  # leaves a 0.65 m margin to the road edge within a second at 10 m/s.
+  # Gaussian action noise 0.15 -> 0.02 over the first half (the thesis's adaptive parameter
+  # noise, algo.exploration=param_noise, is available; it did not do better and its
+  # adaptation made updates ~5x slower here, docs/highway.md).
   exploration: gaussian
   noise_std: 0.15
   noise_std_final: 0.02
   noise_anneal: 0.5
-  noise_scale: [1.0, 0.1]   # acceleration, steering
-  obs_norm: false           # the env scales observations to about [-1, 1]
