@@ -207,3 +207,18 @@ def test_actor_final_init_starts_the_policies_near_zero_actions():
 def test_non_positive_actor_final_init_is_refused():
     with pytest.raises(ConfigError, match="algo.actor_final_init must be > 0 or null, got 0.0"):
         make_algo("maddpg", make_spec([0, 0]), actor_final_init=0.0)
+
+
+def test_critic_l2_decays_the_critic_weights_only() -> None:
+    """``algo.critic_l2`` (the thesis's critic L2 1e-2, SPEC 6): with zero gradients, one Adam
+    step moves every critic parameter towards 0 and leaves the actors alone."""
+    algo = make_algo("maddpg", make_spec([0, 0]), critic_l2=1e-2)
+    assert algo.critic_opt.param_groups[0]["weight_decay"] == 1e-2
+    assert all(group["weight_decay"] == 0.0 for group in algo.actor_opt.param_groups)
+    before = [p.detach().clone() for p in algo.critic.parameters()]
+    for p in algo.critic.parameters():
+        p.grad = torch.zeros_like(p)
+    algo.critic_opt.step()
+    for old, new in zip(before, algo.critic.parameters(), strict=True):
+        moved = old.abs() > 1e-3
+        assert (new.detach().abs()[moved] < old.abs()[moved]).all()
