@@ -255,26 +255,45 @@ def test_training_runs_end_to_end_on_highway_easy(compose, tmp_path, algo_name: 
         assert logged.step == 384 and logged.value == pytest.approx(info[key], abs=1e-4)
 
 
-def test_highway_experiment_config(compose) -> None:
-    """``+experiment=highway`` sets the measured CPU-sized settings (thesis rates, 2 x 128 nets,
-    gamma 0.99, 5-step rows, bounded bootstrap, direct actions, a tenth of the noise on the
-    steering, policy warm-up; README "Highway"); choices and keys on the
-    command line win over the experiment's."""
-    cfg = compose(["+experiment=highway"])
-    assert (cfg.algo.name, cfg.env.name, cfg.schedule.name) == ("maddpg", "highway_easy", "linear")
+def test_highway_preset(compose) -> None:
+    """The highway envs bring the measured CPU-sized settings (conf/preset/highway.yaml,
+    docs/highway.md): the author dynamics, the thesis's cadence (0.025 updates per env step, 64
+    copies) at batch 512, thesis rates, 2 x 128 nets, gamma 0.99, direct actions, and none of the
+    bicycle variant's stabilisers; command-line keys win over the preset."""
+    cfg = compose(["algo=smarl", "env=highway_hard", "schedule=linear"])  # the design card
+    assert (cfg.algo.name, cfg.env.name, cfg.schedule.name) == ("smarl", "highway_hard", "linear")
+    assert cfg.env.obstacle_offset == 0.65  # hard obstacles
+    assert cfg.env.dynamics == "author" and cfg.env.action_mode == "direct"
     model = cfg.algo.model
     assert list(model.actor_hidden) == [128] * 2 and list(model.critic_hidden) == [128] * 2
     assert (model.activation, cfg.algo.gamma, cfg.algo.tau) == ("relu", 0.99, 0.01)
     assert (cfg.algo.actor_lr, cfg.algo.critic_lr, cfg.algo.lr_final) == (1e-4, 1e-3, 1.0)
     noise = cfg.algo.exploration
-    assert (noise.std, noise.std_final, cfg.updates_per_step) == (0.15, 0.02, 0.5)
-    assert (cfg.n_step, cfg.algo.critic.target_noise, cfg.algo.critic.twin) == (5, 0.2, False)
-    assert cfg.algo.critic.bound_bootstrap and cfg.env.observe_heading
-    assert (cfg.env.action_mode, cfg.warmup_actions) == ("direct", "policy")
-    assert list(cfg.algo.noise_scale) == [1.0, 0.1]
-    assert cfg.total_steps == 100_000 and cfg.buffer_size >= cfg.total_steps
+    assert (noise.name, noise.std, noise.std_final) == ("gaussian", 0.15, 0.02)
+    assert (cfg.updates_per_step, cfg.batch_size, cfg.num_envs) == (0.025, 512, 64)
+    # the bicycle's stabilisers left the preset (no measurable effect in author dynamics)
+    assert (cfg.n_step, cfg.algo.critic.target_noise, cfg.algo.critic.twin) == (1, 0.0, False)
+    assert not cfg.algo.critic.bound_bootstrap and not cfg.env.observe_heading
+    assert cfg.warmup_actions == "uniform" and cfg.algo.noise_scale is None
+    assert cfg.total_steps == 200_000 and cfg.buffer_size >= cfg.total_steps
     validate(cfg)
-    cfg = compose(["+experiment=highway", "algo=smarl", "env=highway_hard", "total_steps=123"])
-    assert (cfg.algo.name, cfg.env.name, cfg.total_steps) == ("smarl", "highway_hard", 123)
-    assert cfg.env.obstacle_offset == 0.65 and list(cfg.algo.model.actor_hidden) == [128] * 2
-    assert cfg.algo.follower_norm == "unit"  # SMARL's own keys come from algo/smarl.yaml
+    cfg = compose(["env=highway_hard", "algo.gamma=0.9", "total_steps=123"])
+    assert (cfg.algo.gamma, cfg.total_steps, cfg.batch_size) == (0.9, 123, 512)
+    assert cfg.algo.name == "maddpg" and list(cfg.algo.model.actor_hidden) == [128] * 2
+
+
+def test_bicycle_variant_config(compose) -> None:
+    """+experiment=highway_bicycle: the harder bicycle variant with its measured stabilisers
+    (docs/highway-bicycle-log.md)."""
+    cfg = compose(["+experiment=highway_bicycle", "algo=smarl"])
+    assert (cfg.env.name, cfg.env.dynamics, cfg.schedule.name) == (
+        "highway_easy",
+        "bicycle",
+        "linear",
+    )
+    assert (cfg.n_step, cfg.algo.critic.target_noise) == (
+        5,
+        0.2,
+    ) and cfg.algo.critic.bound_bootstrap
+    assert (cfg.warmup_actions, list(cfg.algo.noise_scale)) == ("policy", [1.0, 0.1])
+    validate(cfg)

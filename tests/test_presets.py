@@ -17,8 +17,12 @@ ENVS_WITH_PRESETS = sorted(
 
 
 @pytest.mark.parametrize("env", ENVS_WITH_PRESETS)
-def test_every_env_has_a_preset(env: str) -> None:
-    assert (CONF_DIR / "preset" / f"{env}.yaml").is_file()
+def test_every_env_brings_a_preset(env: str) -> None:
+    """Each env's YAML includes its training settings from conf/preset/ (the defaults list)."""
+    text = (CONF_DIR / "env" / f"{env}.yaml").read_text()
+    (line,) = [ln for ln in text.splitlines() if ln.strip().startswith("- /preset/")]
+    name = line.split("/preset/")[1].split("@")[0]
+    assert (CONF_DIR / "preset" / f"{name}.yaml").is_file()
 
 
 @pytest.mark.parametrize("algo", ["maddpg", "smarl", "m3ddpg"])

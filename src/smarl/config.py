@@ -88,6 +88,10 @@ class CriticConfig:
     # env's reward bounds (EnvSpec.reward_bounds): [min(r_lo, 0), max(r_hi, 0)] / (1 - gamma),
     # so a critic extrapolating on next states it never trains on cannot feed that back.
     bound_bootstrap: bool = False
+    # L2 penalty on the critics' parameters, added to the critic loss as l2 / 2 * ||theta||^2
+    # (Adam's coupled weight_decay); the thesis's critic_l2_reg 1e-2 (SPEC 6, author's code).
+    # 0 = none.
+    l2: float = 0.0
 
 
 @dataclass

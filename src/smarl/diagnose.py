@@ -9,7 +9,7 @@ position-based envs also the same means over the rows whose agent changed role. 
 
 * ``Q`` above the returns the rewards allow (e.g. > 0 with rewards <= 0): overestimation;
 * a heavy upper tail of ``Q'`` (99.9% quantile far above the median): a critic extrapolating
-  on next states it is never trained on (see ``algo.bound_bootstrap``);
+  on next states it is never trained on (see ``algo.critic.bound_bootstrap``);
 * ``y`` and ``Q`` apart on average: the critic lags its targets.
 """
 

@@ -38,10 +38,10 @@ class MaddpgConfig(AlgoConfig):
     name: str = "maddpg"
 
 
-def make_adam(params: Any, lr: float) -> torch.optim.Adam:
+def make_adam(params: Any, lr: float, weight_decay: float = 0.0) -> torch.optim.Adam:
     """Adam with the fused kernel (one op for all parameters: several times faster for the
     small networks used here than the per-tensor loop)."""
-    return torch.optim.Adam(params, lr=lr, fused=True)
+    return torch.optim.Adam(params, lr=lr, weight_decay=weight_decay, fused=True)
 
 
 def reorder_to_next_roles(next_obs: list[Tensor], next_role: Tensor | None) -> list[Tensor]:
@@ -86,7 +86,7 @@ class MADDPG(Algorithm):
         self.target_critic = copy.deepcopy(self.critic).requires_grad_(False)
         # Adam is elementwise: one optimiser over all actors equals one optimiser per actor.
         self.actor_opt = make_adam(self.actor_param_groups(), cfg.actor_lr)
-        self.critic_opt = make_adam(self.critic.parameters(), cfg.critic_lr)
+        self.critic_opt = make_adam(self.critic.parameters(), cfg.critic_lr, cfg.critic.l2)
         # the configured (start) learning rates, which lr_final decays from; kept outside the
         # optimisers' param_groups, so that loading an optimiser state does not replace them
         self.base_lrs = [
@@ -95,8 +95,8 @@ class MADDPG(Algorithm):
         self.noise_scale = self.make_noise_scale()
         self.exploration = self.make_exploration()
         self.bootstrap_bounds = self.make_bootstrap_bounds()
-        # target policy smoothing noise (algo.target_noise), its own stream so that turning it
-        # on does not change the exploration noise
+        # target policy smoothing noise (algo.critic.target_noise), its own stream so that
+        # turning it on does not change the exploration noise
         self.target_noise_rng = torch.Generator(device=self.device)
         self.target_noise_rng.manual_seed(self.ctx.seed + 104729)
         # Running observation statistics (SPEC 6); None = the networks see raw observations.
@@ -255,7 +255,7 @@ class MADDPG(Algorithm):
     def target_actions(self, next_obs: list[Tensor]) -> list[Tensor]:
         """Target policies' actions at ``x'``, level by level (SPEC 3.2; flat for MADDPG).
 
-        With ``algo.target_noise`` each action is smoothed (TD3) before the levels below see
+        With ``algo.critic.target_noise`` each action is smoothed (TD3) before the levels below see
         it, as executed actions are when acting."""
         return self.hierarchy.cascade(
             lambda i, x: self.smooth_target_action(self.target_actors[i](x)), next_obs

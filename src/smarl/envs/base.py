@@ -55,7 +55,8 @@ class EnvSpec:
             then all roles must have equal observation and action sizes.
         names: readable name per role, used in logs (``leader``, ``follower_1``, ...).
         reward_bounds: ``(lowest, highest)`` reward any role can get in one step, if the env
-            knows them (``algo.bound_bootstrap`` derives value bounds from them); None = unknown.
+            knows them (``algo.critic.bound_bootstrap`` derives value bounds from them);
+            None = unknown.
     """
 
     obs_dims: tuple[int, ...]

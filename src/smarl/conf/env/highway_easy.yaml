@@ -1,13 +1,7 @@
-# Highway driving, easy (SPEC 5.4, thesis 5.1.2): obstacles centred in their lanes.
-# Every key is a HighwayConfig field (src/smarl/envs/highway.py documents units and meaning).
+# Highway driving, easy (SPEC 5.4, thesis 5.1.2): the thesis author's simulator (dynamics:
+# author), obstacles centred in their lanes. Defaults: smarl.envs.highway.HighwayConfig (every
+# key documented there; env.dynamics=bicycle is the harder variant with off-road crashes).
 defaults:
   - /schema/env/highway_easy@_here_
+  - /preset/highway@_global_  # the training settings this env needs
   - _self_
-
-name: highway_easy
-n_agents: 2               # learning vehicles; role 0 = the one furthest ahead (leader)
-n_obstacles: 3            # obstacle vehicles, not trained
-n_observed_obstacles: 3   # nearest obstacles in each observation
-obstacle_offset: 0.0      # m, max lateral offset from the lane centre: 0 = centred (easy)
-crash_penalty: -250.0     # reward of a vehicle that collides or leaves the road (author's code)
-action_mode: rate         # actions change acceleration/steering (author code); "direct" sets them

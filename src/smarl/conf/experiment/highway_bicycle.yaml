@@ -1,9 +1,9 @@
 # @package _global_
-# Highway training (SPEC 5.4, 6; thesis 5.1.2, Table 5.1), sized for a 2-core CPU:
-#   smarl-run +experiment=highway algo=smarl schedule=linear                  # README curve
-#   smarl-run +experiment=highway algo=maddpg                                 # the baseline
-# Every departure from the thesis's settings below was measured (README "Highway", items
-# 1-7 there); command-line keys win.
+# The harder highway variant: a kinematic bicycle in which leaving the road is a crash
+# (env.dynamics=bicycle), with the stabilisers measured on it (docs/highway-bicycle-log.md,
+# items 1-8). Not the thesis's environment (SPEC 5.4):
+#   smarl-run +experiment=highway_bicycle algo=smarl schedule=linear
+# Command-line keys win.
 defaults:
   - override /env: highway_easy
   - override /schedule: linear
@@ -28,9 +28,10 @@ checkpoint_interval: 10000  # keeps every 10k policy for smarl-eval / smarl-diag
 keep_checkpoints: 15
 
 env:
+  dynamics: bicycle
   # Actions set acceleration and steering (highway-env's ContinuousAction; our option). With
   # the author's rates (action_mode: rate) every run so far learnt to stand still: once the
-  # acceleration state is at -5 m/s^2, no action noise brings it back above 0 (item 5).
+  # acceleration state is at -5 m/s^2, no action noise brings it back above 0 (log item 5).
   action_mode: direct
   # The own heading in the observation (our option; SPEC 5.4's velocity shows it only as
   # vy = v sin(heading), nearly nothing at low speed, where lane keeping starts).
@@ -48,7 +49,7 @@ algo:
   # gamma 0.99 (thesis). Rewards are <= 0 and a crash (-250) ends the episode, so in the
   # discounted objective standing still is worth -1/(1-gamma), a crash -250 and driving
   # safely at v m/s -(1 - v/20)/(1-gamma). At 0.99 every run so far learnt to stand still
-  # (item 5); 0.997 and 0.999 left that plateau and learnt to crash on purpose instead
+  # (log item 5); 0.997 and 0.999 left that plateau and learnt to crash on purpose instead
   # (items 6, 7): open, see README "Highway".
   gamma: 0.99
   tau: 0.01                 # thesis
