@@ -264,3 +264,14 @@ def test_evaluation_info_counts_the_first_episode_of_each_copy() -> None:
         env.step([crash_then_restart])
     info = env.evaluation_info()
     assert info["episodes"] == 2 and info["crash_rate"] == 0.5
+
+
+def test_highway_hard_is_hard_outside_yaml_too() -> None:
+    """The registered config of highway_hard has the hard obstacles (not only its YAML)."""
+    from smarl.envs.highway import HighwayHardConfig
+    from smarl.envs.pettingzoo_api import make_parallel_env
+
+    assert ENVS.config("highway_hard") is HighwayHardConfig
+    assert ENVS.config("highway_hard")().obstacle_offset == 0.65
+    assert ENVS.config("highway_easy")().obstacle_offset == 0.0
+    assert make_parallel_env("highway_hard").env.cfg.obstacle_offset == 0.65
