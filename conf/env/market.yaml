@@ -7,5 +7,5 @@ name: market
 levels: [0, 1]      # a level per firm; the number of firms follows
 demand: 120.0       # A
 cost: 12.0          # c
-q_max: 150.0        # quantity at action +1 (action -1 = 0)
-reward_scale: 1000.0
+q_max: null         # quantity at action +1 (action -1 = 0); null = demand - cost
+reward_scale: null  # reward = profit / reward_scale; null = (demand - cost)^2 / 8

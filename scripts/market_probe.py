@@ -1,0 +1,144 @@
+"""Measure why SMARL misses a market equilibrium, from a run's checkpoints (issue 14).
+
+    python scripts/market_probe.py outputs/runs/<run> [--json out.json]
+
+For every checkpoint of the run (keep_checkpoints / checkpoint_interval decide which exist) it
+prints, at the greedy (noise-free) joint action:
+
+* the quantities against the closed form (SPEC 5.1);
+* each follower's policy slope ``dq_j/dq_i`` for every leader ``i`` of ``j`` against the closed
+  form ``-1/(m_j + 1)`` (``m_j`` = firms on j's level: the sub-game below i is Cournot on the
+  residual demand), and the follower's pre-tanh value (saturation: |pre| > 2 means tanh' < 0.07);
+* per leader ``i`` the total derivative ``d/da_i Q_i(a_i, a_F(a_i))`` through the learned
+  followers, by the critic and by the true reward, and the true reward's partials against the
+  critic's ``dQ_i/da_k`` (critic error);
+* where the greedy actions sit in the replay data (quantile of the stored actions);
+* Adam's step per actor relative to its learning rate, ``|m| / sqrt(v)``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+from typing import Any
+
+import torch
+
+from smarl.checkpoint import load_checkpoint, typed_config
+from smarl.registry import load_plugins
+
+
+def probe_checkpoint(state: dict[str, Any]) -> dict[str, Any]:
+    from smarl.buffer import ReplayBuffer
+    from smarl.runner import make_algo, make_env
+
+    cfg = typed_config(state["config"])
+    env = make_env(cfg, 1)
+    algo = make_algo(cfg, env)
+    algo.load_state_dict(state["algo"])
+    h = algo.hierarchy
+    n = algo.n
+
+    q_max = env.q_max
+    obs = [torch.ones(1, 1) for _ in range(n)]
+
+    def reward(actions: list[torch.Tensor]) -> torch.Tensor:
+        return env.profits(env.quantities(actions))[0] / env.reward_scale
+
+    def followers_of(i: int, a_i: torch.Tensor) -> list[torch.Tensor]:
+        greedy_given = {k: greedy[k] for k in range(n) if k not in h.followers[i]}
+        greedy_given[i] = a_i
+        return h.cascade(lambda j, x: algo.actors[j](x), obs, greedy_given)
+
+    with torch.no_grad():
+        greedy = h.cascade(lambda j, x: algo.actors[j](x), obs)
+    out: dict[str, Any] = {
+        "env_steps": int(state["loop"]["env_steps"]),
+        "q": [round(float(a) * 0.5 * q_max + 0.5 * q_max, 3) for a in greedy],
+        "target": [round(x, 3) for x in env.stackelberg],
+    }
+    # follower policy slopes and saturation
+    slopes, pre = {}, {}
+    for j in range(n):
+        x = h.policy_input(j, obs[j], greedy).clone()
+        pre[j] = round(float(algo.actors[j].net(x).detach()), 3)
+        if not h.leaders[j]:
+            continue
+        x.requires_grad_(True)
+        a = algo.actors[j](x)
+        (grad,) = torch.autograd.grad(a.sum(), x)
+        m = len(h.peers[j]) + 1
+        for col, i in enumerate(h.leaders[j]):
+            slopes[f"{j}<-{i}"] = (round(float(grad[0, 1 + col]), 4), round(-1 / (m + 1), 4))
+    out["slope(meas,true)"] = slopes
+    out["pre_tanh"] = pre
+    # leaders' total derivatives: critic vs true reward through the learned followers
+    totals = {}
+    for i in range(n):
+        if not h.followers[i]:
+            continue
+        a_i = greedy[i].clone().requires_grad_(True)
+        acts = followers_of(i, a_i)
+        joint = torch.cat(acts, 1).expand(n, -1, -1)
+        q = algo.critic_values(algo.critic, obs, joint)[i].sum()
+        (g_crit,) = torch.autograd.grad(q, a_i)
+        a_i2 = greedy[i].clone().requires_grad_(True)
+        (g_true,) = torch.autograd.grad(reward(followers_of(i, a_i2))[i], a_i2)
+        totals[i] = (round(float(g_crit), 4), round(float(g_true), 4))
+    out["dQi/dai total (critic,true)"] = totals
+    # partial gradients of every critic at the greedy point
+    partial = {}
+    a = torch.cat([g.detach() for g in greedy], 1).requires_grad_(True)
+    qv = algo.critic_values(algo.critic, obs, a.expand(n, -1, -1))
+    acts = [a[:, k : k + 1] for k in range(n)]
+    r = reward(acts)
+    for i in range(n):
+        (gc,) = torch.autograd.grad(qv[i].sum(), a, retain_graph=True)
+        (gt,) = torch.autograd.grad(r[i], a, retain_graph=True)
+        partial[i] = [(round(float(c), 3), round(float(t), 3)) for c, t in zip(gc[0], gt[0])]
+    out["dQi/dak (critic,true)"] = partial
+    # where the greedy actions lie in the stored data
+    buffer = ReplayBuffer(env.spec, int(cfg.buffer_size), "cpu")
+    buffer.load_state_dict(state["buffer"])
+    recent = buffer.gather(torch.arange(max(0, len(buffer) - 20000), len(buffer)))
+    out["data_quantile"] = [
+        round(float((recent.act[k][:, 0] < greedy[k][0, 0]).float().mean()), 3) for k in range(n)
+    ]
+    out["data_q_std"] = [
+        round(float(recent.act[k][:, 0].std()) * 0.5 * q_max, 2) for k in range(n)
+    ]
+    # Adam's step per parameter relative to its learning rate, |m| / sqrt(v), mean over each
+    # actor's parameters: near 1 = it moves at full speed, << 1 = its recent gradients are
+    # small against the squared gradients it remembers (beta2 = 0.999: ~1000 updates)
+    opt = state["algo"]["actor_opt"]["state"]
+    ratios, k = [], 0
+    for actor in algo.actors:
+        vals = []
+        for _ in actor.parameters():
+            st = opt[k]
+            vals.append((st["exp_avg"].abs() / (st["exp_avg_sq"].sqrt() + 1e-8)).mean())
+            k += 1
+        ratios.append(round(float(torch.stack(vals).mean()), 4))
+    out["adam_step_ratio"] = ratios
+    return out
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("run", type=Path)
+    parser.add_argument("--json", type=Path, default=None)
+    args = parser.parse_args()
+    load_plugins()
+    torch.set_num_threads(1)
+    results = []
+    for path in sorted((args.run / "checkpoints").glob("*.pt")):
+        res = probe_checkpoint(load_checkpoint(path))
+        results.append(res)
+        print(json.dumps(res))
+    if args.json:
+        args.json.write_text(json.dumps(results, indent=1))
+
+
+if __name__ == "__main__":
+    main()
