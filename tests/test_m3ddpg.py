@@ -278,6 +278,10 @@ def test_m3ddpg_on_the_market_reaches_the_minimax_fixed_point(compose, tmp_path,
             "total_steps=20000",
             f"seed={seed}",
             "progress=false",
+            # the action box these figures were measured in (the market's default is now
+            # q_max = A - c = 108); adv_eps is in action units, so q_max sets delta
+            "env.q_max=150",
+            "env.reward_scale=1000",
         ]
     )
     quantities = train(cfg, tmp_path)["eval"]["info"]["quantities"]

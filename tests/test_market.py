@@ -1,6 +1,7 @@
 import pytest
 import torch
 
+from smarl.config import ConfigError
 from smarl.envs.market import MarketConfig, MarketEnv, cournot_quantities, stackelberg_quantities
 
 
@@ -59,3 +60,44 @@ def test_wrong_action_shape_is_reported():
 def test_q_max_below_equilibrium_is_refused():
     with pytest.raises(ValueError, match="q_max"):
         MarketEnv(MarketConfig(q_max=40), num_envs=1)
+
+
+@pytest.mark.parametrize(
+    ("overrides", "message"),
+    [
+        ({"levels": [0, 2]}, "without gaps"),
+        ({"levels": [1, 2]}, "without gaps"),
+        ({"levels": [0]}, "at least two firms"),
+        ({"demand": 5.0, "cost": 10.0}, "must exceed cost"),
+        ({"demand": 10.0, "cost": 10.0}, "must exceed cost"),
+    ],
+)
+def test_bad_markets_are_refused_in_one_line(overrides, message):
+    with pytest.raises(ConfigError, match=message) as err:
+        MarketEnv(MarketConfig(**overrides), num_envs=1)
+    assert "\n" not in str(err.value)
+
+
+def test_market_units_make_every_price_the_same_game():
+    """Defaults q_max = A - c, reward_scale = (A - c)^2 / 8: the same actions give the same
+    rewards at any (A, c), and the duopoly leader's Stackelberg profit is reward 1."""
+    actions = [torch.tensor([[0.0]]), torch.tensor([[-0.5]])]  # q = (A - c) (1/2, 1/4)
+    for demand, cost in [(120.0, 12.0), (60.0, 20.0), (1000.0, 1.0)]:
+        env = MarketEnv(MarketConfig(demand=demand, cost=cost), num_envs=1)
+        assert env.q_max == demand - cost
+        reward = env.step(actions).reward
+        torch.testing.assert_close(reward, torch.tensor([[1.0, 0.5]]))
+        assert env.evaluation_info()["quantities"] == pytest.approx(env.stackelberg, rel=1e-5)
+
+
+@pytest.mark.parametrize(
+    "overrides", [["env.levels=[0,2]"], ["env.levels=[0]"], ["env.demand=5", "env.cost=10"]]
+)
+def test_smarl_run_refuses_bad_markets_in_one_line(compose, tmp_path, capsys, overrides):
+    from smarl.cli import run
+
+    with pytest.raises(SystemExit) as exit_info:
+        run(compose(["algo=smarl", "progress=false", *overrides]), tmp_path)
+    assert exit_info.value.code == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("smarl-run: error: market:") and "\n" not in err, err

@@ -8,11 +8,12 @@ wrong types when the config is composed, before any training starts.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
 from hydra.core.config_store import ConfigStore
-from omegaconf import MISSING
+from omegaconf import MISSING, OmegaConf
 
 
 class ConfigError(ValueError):
@@ -140,6 +141,19 @@ class Config:
     # A run folder to continue (smarl-run resume=<run folder>): its saved config and newest valid
     # checkpoint are used, in that folder; see README "Resume". null = a new run.
     resume: str | None = None
+
+
+def steps_for_firms(two_firms: int, per_extra_firm: int, levels: Sequence[int]) -> int:
+    """``two_firms + per_extra_firm * (n - 2)`` env steps for ``n = len(levels)`` firms: the
+    step rule of ``+experiment=stackelberg_exact`` (``${smarl.steps_for_firms:...}``; each
+    extra firm adds a peer or a level whose response the others must learn first)."""
+    return int(two_firms) + int(per_extra_firm) * max(len(levels) - 2, 0)
+
+
+# registered on import, so that every way of reading a config (smarl-run, resume, smarl-eval,
+# tests) resolves it
+if not OmegaConf.has_resolver("smarl.steps_for_firms"):
+    OmegaConf.register_new_resolver("smarl.steps_for_firms", steps_for_firms)
 
 
 def register_root_schema() -> None:

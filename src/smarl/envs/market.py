@@ -26,7 +26,7 @@ from typing import Any
 import torch
 from torch import Tensor
 
-from smarl.config import EnvConfig
+from smarl.config import ConfigError, EnvConfig
 from smarl.envs.base import BatchedEnv, EnvSpec, Step
 from smarl.registry import ENVS
 
@@ -58,16 +58,17 @@ def cournot_quantities(n: int, demand: float, cost: float) -> list[float]:
 
 
 def check_market(levels: Sequence[int], demand: float, cost: float) -> None:
-    """Refuse, in one line, a market whose closed form (SPEC 5.1) does not describe it."""
+    """Refuse, in one line (``smarl-run: error: ...``), a market the closed form (SPEC 5.1)
+    does not describe."""
     if len(levels) < 2:
-        raise ValueError(f"market: needs at least two firms, got levels={list(levels)}")
+        raise ConfigError(f"market: needs at least two firms, got levels={list(levels)}")
     used = sorted(set(levels))
     if used != list(range(len(used))):
         # a level with no firm on it would be skipped by the cascade anyway; refusing keeps the
         # config's levels and the hierarchy the run reports the same
-        raise ValueError(f"market: levels must be 0, 1, 2, ... without gaps, got {list(levels)}")
+        raise ConfigError(f"market: levels must be 0, 1, 2, ... without gaps, got {list(levels)}")
     if demand <= cost:
-        raise ValueError(
+        raise ConfigError(
             f"market: demand ({demand}) must exceed cost ({cost}): otherwise no firm produces"
         )
 
@@ -88,7 +89,7 @@ class MarketEnv(BatchedEnv):
         self.stackelberg = stackelberg_quantities(levels, cfg.demand, cfg.cost)
         self.cournot_nash = cournot_quantities(n, cfg.demand, cfg.cost)
         if max(self.stackelberg + self.cournot_nash) > self.q_max:
-            raise ValueError(
+            raise ConfigError(
                 f"market: q_max={self.q_max} is below an equilibrium quantity "
                 f"{max(self.stackelberg + self.cournot_nash):.1f}; raise env.q_max"
             )

@@ -1,0 +1,144 @@
+"""Run market cases one after another and tabulate the worst relative error (issue 14).
+
+    python scripts/market_matrix.py results/market/exact \\
+        --structures 0,1 0,1,1 --prices 120,12 60,20 --seeds 0 [--extra algo.x=y ...]
+
+Each case is ``+experiment=stackelberg_exact env.levels=[...] env.demand=A env.cost=c seed=S``
+plus ``--extra`` (e.g. ``algo.follower_scale=alpha_over_m algo.follower_norm=unit`` for the
+thesis's settings), trained in this process, one at a time. After every case the row is
+appended to ``<out>/cases.csv`` (cases already there are skipped, so an interrupted matrix
+continues) and ``<out>/table.md`` is rewritten: worst relative error ``max_k |q_k - q*_k| / q*_k``
+over the firms, per structure x price (columns: seeds).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import shutil
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+FIELDS = [
+    "structure", "demand", "cost", "seed", "total_steps", "worst_rel_err", "quantities",
+    "stackelberg", "wall_s", "overrides",
+]
+
+
+def case_key(row: dict[str, str]) -> tuple[str, str, str, str]:
+    return (row["structure"], str(float(row["demand"])), str(float(row["cost"])), str(row["seed"]))
+
+
+def worst_relative_error(quantities: list[float], target: list[float]) -> float:
+    return max(abs(q - t) / t for q, t in zip(quantities, target, strict=True))
+
+
+def read_rows(path: Path) -> list[dict[str, str]]:
+    if not path.exists():
+        return []
+    with path.open() as f:
+        return list(csv.DictReader(f))
+
+
+def write_table(rows: list[dict[str, str]], path: Path, title: str) -> None:
+    """Markdown: one line per structure x price, one column per seed, worst relative error."""
+    seeds = sorted({int(r["seed"]) for r in rows})
+    cells: dict[tuple[str, str, str], dict[int, float]] = {}
+    steps: dict[str, str] = {}
+    for r in rows:
+        cells.setdefault((r["structure"], r["demand"], r["cost"]), {})[int(r["seed"])] = float(
+            r["worst_rel_err"]
+        )
+        steps[r["structure"]] = r["total_steps"]
+    lines = [
+        f"# {title}",
+        "",
+        "Worst relative error over the firms, `max_k |q_k - q*_k| / q*_k`, of the greedy "
+        "quantities against the closed form (SPEC 5.1). Bold: above 5%. `-`: not run.",
+        "",
+        "| structure | steps | A, c | " + " | ".join(f"seed {s}" for s in seeds) + " |",
+        "|---|---|---|" + "---|" * len(seeds),
+    ]
+    for (structure, demand, cost), by_seed in cells.items():
+        values = []
+        for s in seeds:
+            err = by_seed.get(s)
+            values.append("-" if err is None else (f"**{err:.1%}**" if err > 0.05 else f"{err:.1%}"))
+        a, c = float(demand), float(cost)
+        lines.append(f"| [{structure}] | {steps[structure]} | {a:g}, {c:g} | " + " | ".join(values) + " |")
+    passed = sum(float(r["worst_rel_err"]) <= 0.05 for r in rows)
+    lines += ["", f"{passed} of {len(rows)} cells within 5%."]
+    path.write_text("\n".join(lines) + "\n")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("out", type=Path)
+    parser.add_argument("--structures", nargs="+", required=True, help="e.g. 0,1 0,1,1")
+    parser.add_argument("--prices", nargs="+", default=["120,12"], help="A,c pairs")
+    parser.add_argument("--seeds", nargs="+", type=int, default=[0])
+    parser.add_argument("--extra", nargs="*", default=[], help="more Hydra overrides")
+    parser.add_argument("--title", default="SMARL on the market: +experiment=stackelberg_exact")
+    args = parser.parse_args()
+
+    from smarl.cli import compose
+    from smarl.runner import train
+
+    args.out.mkdir(parents=True, exist_ok=True)
+    csv_path = args.out / "cases.csv"
+    rows = read_rows(csv_path)
+    done = {case_key(r) for r in rows}
+    for seed in args.seeds:  # seed-major: a full pass over the cases before the next seed
+        for price in args.prices:
+            demand, cost = (float(x) for x in price.split(","))
+            for structure in args.structures:
+                row = {"structure": structure, "demand": demand, "cost": cost, "seed": seed}
+                if case_key({k: str(v) for k, v in row.items()}) in done:
+                    continue
+                overrides = [
+                    "+experiment=stackelberg_exact",
+                    f"env.levels=[{structure}]",
+                    f"env.demand={demand}",
+                    f"env.cost={cost}",
+                    f"seed={seed}",
+                    "progress=false",
+                    "eval_interval=0",
+                    *args.extra,
+                ]
+                cfg = compose(overrides)
+                run_dir = Path(tempfile.mkdtemp(prefix="market_matrix_"))
+                start = time.perf_counter()
+                try:
+                    summary = train(cfg, run_dir)
+                finally:
+                    shutil.rmtree(run_dir, ignore_errors=True)
+                info = summary["eval"]["info"]
+                row.update(
+                    total_steps=summary["env_steps"],
+                    worst_rel_err=round(worst_relative_error(info["quantities"], info["stackelberg"]), 5),
+                    quantities=json.dumps(info["quantities"]),
+                    stackelberg=json.dumps(info["stackelberg"]),
+                    wall_s=round(time.perf_counter() - start, 1),
+                    overrides=" ".join(overrides),
+                )
+                new = not csv_path.exists()
+                with csv_path.open("a", newline="") as f:
+                    writer = csv.DictWriter(f, fieldnames=FIELDS)
+                    if new:
+                        writer.writeheader()
+                    writer.writerow(row)
+                rows.append({k: str(v) for k, v in row.items()})
+                write_table(rows, args.out / "table.md", args.title)
+                print(
+                    f"[{structure}] A={demand:g} c={cost:g} seed={seed}: worst rel err "
+                    f"{row['worst_rel_err']:.2%} ({row['wall_s']} s) {info['quantities']}",
+                    flush=True,
+                )
+    sys.exit(0)
+
+
+if __name__ == "__main__":
+    main()
