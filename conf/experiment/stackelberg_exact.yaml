@@ -1,6 +1,7 @@
 # @package _global_
 # SMARL with the exact Stackelberg gradient (SPEC 3.3): g = g_p + g_f, i.e. the total
 # derivative of Q_i(x, a_L, a_i, a_F(a_i)). Use: smarl-run +experiment=stackelberg_exact
+# Measurements behind each setting: docs/market-hierarchies.md (issue 14).
 defaults:
   - override /algo: smarl
   - override /schedule: static
@@ -12,8 +13,13 @@ algo:
 schedule:
   alpha: 1.0
 
-# 40k steps: the duopoly within 5% of (54, 27) for every seed tried. Deeper or wider hierarchies
-# flatten the leader's objective (e.g. (108 - q0) q0 / 4 with three levels instead of / 2) and
-# their followers' responses take longer to settle: with three or more firms use
-# total_steps=80000 (measured within 5% on [0,1,2], [0,1,1], [0,0,1]; tests/test_market_e2e.py).
-total_steps: 40000
+# Recent data only (64 rollouts of 64 copies, ~1000 updates): a follower's actor update takes
+# its peers' actions from the buffer, and with a buffer holding the whole run it best-responds
+# to stale peers (measured: stored peer slope -0.19 against the current -0.30, followers'
+# slopes 20% too steep, leader +10%). With m peers a follower's response has gain (m-1)/2 on
+# them, so lag stops converging from three peers on.
+buffer_size: 4096
+
+# Step rule: 40k env steps for two firms, +10k per further firm (each adds a peer or a level
+# whose response must settle before its leaders' total derivative is right).
+total_steps: ${smarl.steps_for_firms:40000,10000,${env.levels}}
