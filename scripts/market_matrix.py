@@ -23,8 +23,16 @@ import time
 from pathlib import Path
 
 FIELDS = [
-    "structure", "demand", "cost", "seed", "total_steps", "worst_rel_err", "quantities",
-    "stackelberg", "wall_s", "overrides",
+    "structure",
+    "demand",
+    "cost",
+    "seed",
+    "total_steps",
+    "worst_rel_err",
+    "quantities",
+    "stackelberg",
+    "wall_s",
+    "overrides",
 ]
 
 
@@ -66,9 +74,13 @@ def write_table(rows: list[dict[str, str]], path: Path, title: str) -> None:
         values = []
         for s in seeds:
             err = by_seed.get(s)
-            values.append("-" if err is None else (f"**{err:.1%}**" if err > 0.05 else f"{err:.1%}"))
+            values.append(
+                "-" if err is None else (f"**{err:.1%}**" if err > 0.05 else f"{err:.1%}")
+            )
         a, c = float(demand), float(cost)
-        lines.append(f"| [{structure}] | {steps[structure]} | {a:g}, {c:g} | " + " | ".join(values) + " |")
+        lines.append(
+            f"| [{structure}] | {steps[structure]} | {a:g}, {c:g} | " + " | ".join(values) + " |"
+        )
     passed = sum(float(r["worst_rel_err"]) <= 0.05 for r in rows)
     lines += ["", f"{passed} of {len(rows)} cells within 5%."]
     path.write_text("\n".join(lines) + "\n")
@@ -118,7 +130,9 @@ def main() -> None:
                 info = summary["eval"]["info"]
                 row.update(
                     total_steps=summary["env_steps"],
-                    worst_rel_err=round(worst_relative_error(info["quantities"], info["stackelberg"]), 5),
+                    worst_rel_err=round(
+                        worst_relative_error(info["quantities"], info["stackelberg"]), 5
+                    ),
                     quantities=json.dumps(info["quantities"]),
                     stackelberg=json.dumps(info["stackelberg"]),
                     wall_s=round(time.perf_counter() - start, 1),

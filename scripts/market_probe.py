@@ -13,7 +13,9 @@ prints, at the greedy (noise-free) joint action:
   followers, by the critic and by the true reward, and the true reward's partials against the
   critic's ``dQ_i/da_k`` (critic error);
 * where the greedy actions sit in the replay data (quantile of the stored actions);
-* Adam's step per actor relative to its learning rate, ``|m| / sqrt(v)``.
+* Adam's step per actor relative to its learning rate, ``|m| / sqrt(v)``;
+* for followers with peers: the slope of the stored quantities on their leader's stored quantity
+  over the whole buffer, against their current policy on the same rows (stale peers).
 """
 
 from __future__ import annotations
@@ -96,18 +98,39 @@ def probe_checkpoint(state: dict[str, Any]) -> dict[str, Any]:
     for i in range(n):
         (gc,) = torch.autograd.grad(qv[i].sum(), a, retain_graph=True)
         (gt,) = torch.autograd.grad(r[i], a, retain_graph=True)
-        partial[i] = [(round(float(c), 3), round(float(t), 3)) for c, t in zip(gc[0], gt[0])]
+        partial[i] = [
+            (round(float(c), 3), round(float(t), 3)) for c, t in zip(gc[0], gt[0], strict=True)
+        ]
     out["dQi/dak (critic,true)"] = partial
     # where the greedy actions lie in the stored data
     buffer = ReplayBuffer(env.spec, int(cfg.buffer_size), "cpu")
     buffer.load_state_dict(state["buffer"])
     recent = buffer.gather(torch.arange(max(0, len(buffer) - 20000), len(buffer)))
+    # Stale peers: a follower's actor update takes its peers' actions from the buffer. Per
+    # follower j with a leader i: regression slope of the stored quantities q_j on the stored
+    # q_i over the whole buffer, against the current policy of j evaluated on the same rows.
+    rows = buffer.gather(torch.arange(len(buffer)))
+    with torch.no_grad():
+        current = [algo.actors[j](h.policy_input(j, rows.obs[j], rows.act)) for j in range(n)]
+
+    def regression(x: torch.Tensor, y: torch.Tensor) -> float:
+        x = x - x.mean()
+        return float((x * (y - y.mean())).sum() / (x * x).sum())
+
+    out["peer_slope(stored,current)"] = {
+        f"{j}<-{i}": (
+            round(regression(rows.act[i][:, 0], rows.act[j][:, 0]), 4),
+            round(regression(rows.act[i][:, 0], current[j][:, 0]), 4),
+        )
+        for j in range(n)
+        if h.peers[j] and h.leaders[j]
+        for i in h.leaders[j][:1]
+    }
+    out["buffer_rows"] = len(buffer)
     out["data_quantile"] = [
         round(float((recent.act[k][:, 0] < greedy[k][0, 0]).float().mean()), 3) for k in range(n)
     ]
-    out["data_q_std"] = [
-        round(float(recent.act[k][:, 0].std()) * 0.5 * q_max, 2) for k in range(n)
-    ]
+    out["data_q_std"] = [round(float(recent.act[k][:, 0].std()) * 0.5 * q_max, 2) for k in range(n)]
     # Adam's step per parameter relative to its learning rate, |m| / sqrt(v), mean over each
     # actor's parameters: near 1 = it moves at full speed, << 1 = its recent gradients are
     # small against the squared gradients it remembers (beta2 = 0.999: ~1000 updates)

@@ -44,30 +44,37 @@ def test_smarl_exact_finds_stackelberg_every_seed(compose, tmp_path, seed):
     assert_within(info["quantities"], info["stackelberg"])
 
 
+# Every structure of up to 5 firms of issue 14 (docs/market-hierarchies.md), with the
+# experiment's own step rule (40k env steps + 10k per firm beyond two) and market units
+# (q_max = A - c), so that a price other than the default is the same game.
+STRUCTURES = {
+    "1-leader-2-followers": "[0,1,1]",
+    "1-leader-3-followers": "[0,1,1,1]",
+    "1-leader-4-followers": "[0,1,1,1,1]",
+    "3-levels": "[0,1,2]",
+    "4-levels": "[0,1,2,3]",
+    "2-leaders-1-follower": "[0,0,1]",
+    "2-leaders-2-followers": "[0,0,1,1]",
+    "tree-0112": "[0,1,1,2]",
+    "tree-0122": "[0,1,2,2]",
+}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("levels", list(STRUCTURES.values()), ids=list(STRUCTURES))
+def test_smarl_exact_finds_stackelberg_other_structures(compose, tmp_path, levels):
+    info = learned(compose, tmp_path, ["+experiment=stackelberg_exact", f"env.levels={levels}"])
+    assert_within(info["quantities"], info["stackelberg"])
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize(
-    "env_overrides",
-    [
-        ["env.levels=[0,1,2]"],
-        ["env.levels=[0,1,1]"],
-        ["env.levels=[0,1,1]", "seed=1"],
-        ["env.levels=[0,0,1]"],
-        ["env.demand=100", "env.cost=10"],
-    ],
-    ids=[
-        "3-levels",
-        "1-leader-2-followers",
-        "1-leader-2-followers-seed1",
-        "2-leaders-1-follower",
-        "other-prices",
-    ],
+    "overrides",
+    [["env.demand=100", "env.cost=10"], ["env.levels=[0,1,1,1]", "env.demand=60", "env.cost=20"]],
+    ids=["duopoly-100-10", "1-leader-3-followers-60-20"],
 )
-def test_smarl_exact_finds_stackelberg_other_structures(compose, tmp_path, env_overrides):
-    # three or more firms: 80k steps, as conf/experiment/stackelberg_exact.yaml says
-    steps = (
-        "total_steps=80000" if any("levels" in o for o in env_overrides) else "total_steps=40000"
-    )
-    info = learned(compose, tmp_path, ["+experiment=stackelberg_exact", steps, *env_overrides])
+def test_smarl_exact_finds_stackelberg_other_prices(compose, tmp_path, overrides):
+    info = learned(compose, tmp_path, ["+experiment=stackelberg_exact", *overrides])
     assert_within(info["quantities"], info["stackelberg"])
 
 

@@ -38,7 +38,7 @@ class MarketConfig(EnvConfig):
     demand: float = 120.0  # A, the price at zero total quantity
     cost: float = 12.0  # c, cost per unit
     q_max: float | None = None  # quantity at action +1; None = demand - cost (market units)
-    reward_scale: float | None = None  # reward = profit / reward_scale; None = (demand - cost)^2 / 8
+    reward_scale: float | None = None  # reward = profit / reward_scale; None = (A - c)^2 / 8
 
 
 def stackelberg_quantities(levels: Sequence[int], demand: float, cost: float) -> list[float]:
