@@ -21,5 +21,6 @@ schedule:
 buffer_size: 4096
 
 # Step rule: 40k env steps for two firms, +10k per further firm (each adds a peer or a level
-# whose response must settle before its leaders' total derivative is right).
-total_steps: ${smarl.steps_for_firms:40000,10000,${env.levels}}
+# whose response must settle before its leaders' total derivative is right). Envs without
+# env.levels count as two firms (40k).
+total_steps: ${smarl.steps_for_firms:40000,10000,${oc.select:env.levels,[0,1]}}
