@@ -101,3 +101,19 @@ def test_smarl_run_refuses_bad_markets_in_one_line(compose, tmp_path, capsys, ov
     assert exit_info.value.code == 2
     err = capsys.readouterr().err.strip()
     assert err.startswith("smarl-run: error: market:") and "\n" not in err, err
+
+
+@pytest.mark.parametrize(
+    ("overrides", "steps"),
+    [
+        (["env.levels=[0,1]"], 40_000),
+        (["env.levels=[0,1,1]"], 50_000),
+        (["env.levels=[0,1,2,3]"], 60_000),
+        (["env.levels=[0,1,1,1,1]"], 70_000),
+        (["env=keep_away"], 40_000),  # no env.levels: counted as two
+        (["env.levels=[0,1,1]", "total_steps=1234"], 1234),  # an explicit value wins
+    ],
+)
+def test_stackelberg_exact_step_rule(compose, overrides, steps):
+    cfg = compose(["+experiment=stackelberg_exact", *overrides])
+    assert cfg.total_steps == steps
