@@ -62,8 +62,9 @@ STRUCTURES = {
 
 # Not yet within 5% (issue 14 open): seed 0 measured 6.7%, 8.8%, 7.4% (results/market/exact/
 # table.md; the critic's action-gradient error, ~0.03 reward per action unit, is a fixed
-# quantity error, large against the smallest firms). These are held to 10%, so that a
-# regression still fails, instead of being marked as expected failures.
+# quantity error, large against the smallest firms). These are held to 10% at seed 0 (the seed
+# they run), so that a regression still fails, instead of being marked as expected failures.
+# Seed 1 is worse on some structures ([0,1,2,2] 12.8%, [0,1,1,2] 8.0%): issue 14 is open.
 NOT_YET_WITHIN_5 = {"[0,1,1,1]": 0.10, "[0,1,2,3]": 0.10, "[0,1,2,2]": 0.10}
 
 
