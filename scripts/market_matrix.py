@@ -7,8 +7,9 @@ Each case is ``+experiment=stackelberg_exact env.levels=[...] env.demand=A env.c
 plus ``--extra`` (e.g. ``algo.follower_scale=alpha_over_m algo.follower_norm=unit`` for the
 thesis's settings), trained in this process, one at a time. After every case the row is
 appended to ``<out>/cases.csv`` (cases already there are skipped, so an interrupted matrix
-continues) and ``<out>/table.md`` is rewritten: worst relative error ``max_k |q_k - q*_k| / q*_k``
-over the firms, per structure x price (columns: seeds).
+continues; several processes may share one ``<out>``) and ``<out>/table.md`` is rewritten:
+worst relative error ``max_k |q_k - q*_k| / q*_k`` over the firms, per structure x price
+(columns: seeds).
 """
 
 from __future__ import annotations
@@ -144,7 +145,7 @@ def main() -> None:
                     if new:
                         writer.writeheader()
                     writer.writerow(row)
-                rows.append({k: str(v) for k, v in row.items()})
+                rows = read_rows(csv_path)  # other processes may append to the same file
                 write_table(rows, args.out / "table.md", args.title)
                 print(
                     f"[{structure}] A={demand:g} c={cost:g} seed={seed}: worst rel err "

@@ -47,6 +47,12 @@ class GaussianConfig(ExplorationConfig):
     std: float = 0.3  # action noise std at the start of training ...
     std_final: float = 0.1  # ... annealed linearly to this ...
     anneal: float = 0.5  # ... over this fraction of total_steps
+    # Scale the noise by the room left to the nearer bound, sigma_t (1 - |a|): an action near
+    # a bound is then clipped as rarely as one in the middle (P(clip) <= P(z > 1 / sigma_t)).
+    # Clipped noise is rectified: the stored actions' mean moves inward and their response to
+    # a leader's action flattens (by the factor P(not clipped)), which biases whoever
+    # best-responds to them from the buffer. docs/market-hierarchies.md section 8.
+    room: bool = False
 
 
 @dataclass
@@ -123,8 +129,10 @@ class GaussianActionNoise(Exploration):
         anneal_steps: int,
         generator: torch.Generator,
         scale: Tensor | None = None,
+        room: bool = False,
     ) -> None:
         self.std, self.std_final = float(std), float(std_final)
+        self.room = bool(room)
         self.anneal_steps = max(int(anneal_steps), 1)
         self.generator = generator
         self.scale = scale  # [act_dim] factor per action dimension (algo.noise_scale) or None
@@ -142,8 +150,14 @@ class GaussianActionNoise(Exploration):
         ).mul_(self.sigma)
         return noise if self.scale is None else noise.mul_(self.scale)
 
+    def perturb(self, action: Tensor, noise: Tensor) -> Tensor:
+        """``a + noise`` (times ``1 - |a|`` with ``room``), clipped to [-1, 1]."""
+        if self.room:
+            noise = noise * (1.0 - action.abs())
+        return (action + noise).clamp(-1.0, 1.0)
+
     def __call__(self, action: Tensor) -> Tensor:
-        return (action + self.noise(action)).clamp(-1.0, 1.0)
+        return self.perturb(action, self.noise(action))
 
     def action(self, role: int, actor: nn.Module, policy_input: Tensor) -> Tensor:
         return self(actor(policy_input))
@@ -175,8 +189,9 @@ class OrnsteinUhlenbeckNoise(GaussianActionNoise):
         theta: float,
         generator: torch.Generator,
         scale: Tensor | None = None,
+        room: bool = False,
     ) -> None:
-        super().__init__(std, std_final, anneal_steps, generator, scale)
+        super().__init__(std, std_final, anneal_steps, generator, scale, room)
         if not 0.0 < theta <= 1.0:
             raise ValueError(f"theta must be in (0, 1], got {theta}")
         self.theta = float(theta)
@@ -189,7 +204,7 @@ class OrnsteinUhlenbeckNoise(GaussianActionNoise):
             state = torch.zeros_like(action)
         state = state.mul(1.0 - self.theta).add_(self.noise(action))
         self.states[role] = state
-        return (action + state).clamp(-1.0, 1.0)
+        return self.perturb(action, state)
 
     def state_dict(self) -> dict[str, Any]:
         return {**super().state_dict(), "states": dict(self.states)}
@@ -362,7 +377,12 @@ def anneal_steps(cfg: GaussianConfig, setup: ExplorationSetup) -> int:
 @EXPLORATIONS.register("gaussian", config=GaussianConfig)
 def gaussian(cfg: GaussianConfig, setup: ExplorationSetup) -> GaussianActionNoise:
     return GaussianActionNoise(
-        cfg.std, cfg.std_final, anneal_steps(cfg, setup), setup.generator, setup.noise_scale
+        cfg.std,
+        cfg.std_final,
+        anneal_steps(cfg, setup),
+        setup.generator,
+        setup.noise_scale,
+        cfg.room,
     )
 
 
@@ -375,6 +395,7 @@ def ornstein_uhlenbeck(cfg: OUConfig, setup: ExplorationSetup) -> OrnsteinUhlenb
         cfg.theta,
         setup.generator,
         setup.noise_scale,
+        cfg.room,
     )
 
 

@@ -10,6 +10,15 @@ algo:
   follower_scale: alpha
   follower_norm: none
   lr_final: 0.1   # learning rates decay linearly to 0.1x: the last few percent of accuracy
+  # Exploration noise scaled by the room to the nearer bound, sigma (1 - |a|), at a constant
+  # sigma 0.3: the leader (a = 0 for one leader) varies its commitment 3x as widely as with
+  # the default 0.3 -> 0.1, so its followers' response slopes, on which its exact gradient
+  # depends through 1 + sum of slopes (1/6 for [0,1,2,2]), are fitted over a wider range;
+  # firms near q = 0 get little noise and are clipped as rarely as the leader (rectified
+  # peers in the buffer bias whoever best-responds to them). docs/market-hierarchies.md sec. 8.
+  exploration:
+    std_final: 0.3
+    room: true
 schedule:
   alpha: 1.0
 
