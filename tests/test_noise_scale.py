@@ -79,7 +79,7 @@ class Leaning(torch.nn.Module):
 
 @pytest.mark.parametrize("exploration", ["gaussian", "ou"])
 def test_room_scales_noise_by_distance_to_the_bound(exploration):
-    raw, a = noise_pair(exploration, 0.3, Leaning(), room=True)
+    raw, a = noise_pair(exploration, 0.3, Leaning(), room_floor=0.0)
     # the middle keeps its noise; at -0.9 the same draws are scaled by 1 - 0.9 = 0.1, so the
     # action is clipped at -1 as rarely as the middle one is (3.3 sigma), not in 37% of draws
     torch.testing.assert_close(a[:, 0], raw[:, 0].clamp(-1.0, 1.0))
@@ -87,3 +87,18 @@ def test_room_scales_noise_by_distance_to_the_bound(exploration):
     torch.testing.assert_close(a[unclipped, 1], 0.1 * raw[unclipped, 1], rtol=1e-4, atol=1e-6)
     assert (a[:, 1] <= -0.1 + 1e-6).float().mean() < 1e-3
     assert (raw[:, 1] <= -0.1 + 1e-6).float().mean() > 0.3
+
+
+def test_room_floor_bounds_the_noise_near_a_bound():
+    raw, a = noise_pair("gaussian", 0.3, Leaning(), room_floor=0.06)
+    # std max(0.3 * 0.1, 0.06) = 0.06 at -0.9: the same draws times 0.2; the middle keeps 0.3
+    torch.testing.assert_close(a[:, 0], raw[:, 0].clamp(-1.0, 1.0))
+    unclipped = raw[:, 1] > -0.1
+    kept = unclipped & (0.2 * raw[:, 1] > -0.1)
+    torch.testing.assert_close(a[kept, 1], 0.2 * raw[kept, 1], rtol=1e-4, atol=1e-6)
+    assert a[:, 1][a[:, 1] > -0.1 + 1e-6].std().item() > 0.03
+
+
+def test_negative_room_floor_is_refused():
+    with pytest.raises(ConfigError, match="room_floor must be >= 0 or null, got -0.1"):
+        noise_pair("gaussian", 0.3, Leaning(), room_floor=-0.1)

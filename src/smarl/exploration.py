@@ -47,12 +47,12 @@ class GaussianConfig(ExplorationConfig):
     std: float = 0.3  # action noise std at the start of training ...
     std_final: float = 0.1  # ... annealed linearly to this ...
     anneal: float = 0.5  # ... over this fraction of total_steps
-    # Scale the noise by the room left to the nearer bound, sigma_t (1 - |a|): an action near
-    # a bound is then clipped as rarely as one in the middle (P(clip) <= P(z > 1 / sigma_t)).
-    # Clipped noise is rectified: the stored actions' mean moves inward and their response to
-    # a leader's action flattens (by the factor P(not clipped)), which biases whoever
-    # best-responds to them from the buffer. docs/market-hierarchies.md section 8.
-    room: bool = False
+    # Room-scaled noise: std max(sigma_t (1 - |a|), room_floor), i.e. the noise shrinks with the
+    # room left to the nearer bound, down to the floor; null = sigma_t everywhere. Lets actions
+    # in the middle of the box explore widely while those near a bound are not clipped more.
+    # Without a floor an action that drifts to a bound stops exploring and stays there
+    # (measured: a follower stuck at q = 1.2 of 10.8). docs/market-hierarchies.md section 8.
+    room_floor: float | None = None
 
 
 @dataclass
@@ -129,10 +129,12 @@ class GaussianActionNoise(Exploration):
         anneal_steps: int,
         generator: torch.Generator,
         scale: Tensor | None = None,
-        room: bool = False,
+        room_floor: float | None = None,
     ) -> None:
         self.std, self.std_final = float(std), float(std_final)
-        self.room = bool(room)
+        if room_floor is not None and room_floor < 0:
+            raise ValueError(f"room_floor must be >= 0 or null, got {room_floor}")
+        self.room_floor = room_floor
         self.anneal_steps = max(int(anneal_steps), 1)
         self.generator = generator
         self.scale = scale  # [act_dim] factor per action dimension (algo.noise_scale) or None
@@ -151,9 +153,11 @@ class GaussianActionNoise(Exploration):
         return noise if self.scale is None else noise.mul_(self.scale)
 
     def perturb(self, action: Tensor, noise: Tensor) -> Tensor:
-        """``a + noise`` (times ``1 - |a|`` with ``room``), clipped to [-1, 1]."""
-        if self.room:
-            noise = noise * (1.0 - action.abs())
+        """``a + noise``, clipped to [-1, 1]; with ``room_floor`` the noise (drawn with std
+        ``sigma_t``) is scaled to std ``max(sigma_t (1 - |a|), room_floor)``."""
+        if self.room_floor is not None and self.sigma > 0:
+            room = (1.0 - action.abs()).clamp_min(self.room_floor / self.sigma)
+            noise = noise * room
         return (action + noise).clamp(-1.0, 1.0)
 
     def __call__(self, action: Tensor) -> Tensor:
@@ -189,9 +193,9 @@ class OrnsteinUhlenbeckNoise(GaussianActionNoise):
         theta: float,
         generator: torch.Generator,
         scale: Tensor | None = None,
-        room: bool = False,
+        room_floor: float | None = None,
     ) -> None:
-        super().__init__(std, std_final, anneal_steps, generator, scale, room)
+        super().__init__(std, std_final, anneal_steps, generator, scale, room_floor)
         if not 0.0 < theta <= 1.0:
             raise ValueError(f"theta must be in (0, 1], got {theta}")
         self.theta = float(theta)
@@ -382,7 +386,7 @@ def gaussian(cfg: GaussianConfig, setup: ExplorationSetup) -> GaussianActionNois
         anneal_steps(cfg, setup),
         setup.generator,
         setup.noise_scale,
-        cfg.room,
+        cfg.room_floor,
     )
 
 
@@ -395,7 +399,7 @@ def ornstein_uhlenbeck(cfg: OUConfig, setup: ExplorationSetup) -> OrnsteinUhlenb
         cfg.theta,
         setup.generator,
         setup.noise_scale,
-        cfg.room,
+        cfg.room_floor,
     )
 
 

@@ -5,20 +5,21 @@
 defaults:
   - override /algo: smarl
   - override /schedule: static
+  - override /algo/exploration: gaussian   # the room-scaled noise below, whatever the preset
 
 algo:
   follower_scale: alpha
   follower_norm: none
   lr_final: 0.1   # learning rates decay linearly to 0.1x: the last few percent of accuracy
-  # Exploration noise scaled by the room to the nearer bound, sigma (1 - |a|), at a constant
-  # sigma 0.3: the leader (a = 0 for one leader) varies its commitment 3x as widely as with
-  # the default 0.3 -> 0.1, so its followers' response slopes, on which its exact gradient
-  # depends through 1 + sum of slopes (1/6 for [0,1,2,2]), are fitted over a wider range;
-  # firms near q = 0 get little noise and are clipped as rarely as the leader (rectified
-  # peers in the buffer bias whoever best-responds to them). docs/market-hierarchies.md sec. 8.
+  # Room-scaled exploration: std max(0.3 (1 - |a|), 0.1) at a constant sigma 0.3. A leader in
+  # the middle of the box (a = 0: every single leader) varies its commitment 3x as widely as
+  # with the default 0.3 -> 0.1, so its followers' response slopes, on which its exact
+  # gradient depends through 1 / (1 + sum of slopes) (6x for [0,1,2,2]), are fitted over a
+  # wider range; firms near q = 0 keep the default's final 0.1 (the floor: without it a firm
+  # that drifts to q = 0 stops exploring there). docs/market-hierarchies.md section 8.
   exploration:
     std_final: 0.3
-    room: true
+    room_floor: 0.1
 schedule:
   alpha: 1.0
 
