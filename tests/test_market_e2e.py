@@ -60,12 +60,11 @@ STRUCTURES = {
 }
 
 
-# Not yet within 5% (issue 14 open): seed 0 measured 6.7%, 8.8%, 7.4% (results/market/exact/
-# table.md; the critic's action-gradient error, ~0.03 reward per action unit, is a fixed
-# quantity error, large against the smallest firms). These are held to 10% at seed 0 (the seed
-# they run), so that a regression still fails, instead of being marked as expected failures.
-# Seed 1 is worse on some structures ([0,1,2,2] 12.8%, [0,1,1,2] 8.0%): issue 14 is open.
-NOT_YET_WITHIN_5 = {"[0,1,1,1]": 0.10, "[0,1,2,3]": 0.10, "[0,1,2,2]": 0.10}
+# Not yet within 5% (issue 14 open): at seed 0 (the seed these run) with room-scaled
+# exploration [0,1,2,2] measured 5.8% and [0,1,2,3] 6.4% (results/market/exact/table.md; the
+# leader's optimum moves 6-8x its followers' slope error, docs/market-hierarchies.md sec. 8).
+# They are held to 10% so that a regression still fails, instead of being expected failures.
+NOT_YET_WITHIN_5 = {"[0,1,2,3]": 0.10, "[0,1,2,2]": 0.10}
 
 
 @pytest.mark.slow
@@ -80,8 +79,8 @@ def test_smarl_exact_finds_stackelberg_other_structures(compose, tmp_path, level
     "overrides, rel",
     [
         (["env.demand=100", "env.cost=10"], 0.05),
-        # seed 0 measured 6.6% (as at the default price: NOT_YET_WITHIN_5)
-        (["env.levels=[0,1,1,1]", "env.demand=60", "env.cost=20"], 0.10),
+        # seed 0 measured 3.4% with room-scaled exploration (6.6% before)
+        (["env.levels=[0,1,1,1]", "env.demand=60", "env.cost=20"], 0.05),
     ],
     ids=["duopoly-100-10", "1-leader-3-followers-60-20"],
 )
