@@ -47,9 +47,10 @@ class GaussianConfig(ExplorationConfig):
     std: float = 0.3  # action noise std at the start of training ...
     std_final: float = 0.1  # ... annealed linearly to this ...
     anneal: float = 0.5  # ... over this fraction of total_steps
-    # Room-scaled noise: std max(sigma_t (1 - |a|), room_floor), i.e. the noise shrinks with the
-    # room left to the nearer bound, down to the floor; null = sigma_t everywhere. Lets actions
-    # in the middle of the box explore widely while those near a bound are not clipped more.
+    # Room-scaled noise: std max(sigma_t (1 - |a|), room_floor) (none while sigma_t is 0), i.e.
+    # the noise shrinks with the room left to the nearer bound, down to the floor; null =
+    # sigma_t everywhere. Lets actions in the middle of the box explore widely while those
+    # near a bound are not clipped more.
     # Without a floor an action that drifts to a bound stops exploring and stays there
     # (measured: a follower stuck at q = 1.2 of 10.8). docs/market-hierarchies.md section 8.
     room_floor: float | None = None
@@ -154,7 +155,8 @@ class GaussianActionNoise(Exploration):
 
     def perturb(self, action: Tensor, noise: Tensor) -> Tensor:
         """``a + noise``, clipped to [-1, 1]; with ``room_floor`` the noise (drawn with std
-        ``sigma_t``) is scaled to std ``max(sigma_t (1 - |a|), room_floor)``."""
+        ``sigma_t``) is scaled to std ``max(sigma_t (1 - |a|), room_floor)``; zero noise stays
+        zero."""
         if self.room_floor is not None and self.sigma > 0:
             room = (1.0 - action.abs()).clamp_min(self.room_floor / self.sigma)
             noise = noise * room
