@@ -228,3 +228,16 @@ def test_critic_l2_decays_the_critic_weights_only() -> None:
     for old, new in zip(before, algo.critic.parameters(), strict=True):
         moved = old.abs() > 1e-3
         assert (new.detach().abs()[moved] < old.abs()[moved]).all()
+
+
+def activations_in(net: torch.nn.Module) -> set[type]:
+    return {type(m) for m in net.modules()} & {torch.nn.ELU, torch.nn.SiLU, torch.nn.Tanh}
+
+
+def test_critic_activation_overrides_the_actors_for_the_critics_only():
+    spec = make_spec([0, 1])
+    split = make_algo("maddpg", spec, model={"activation": "elu", "critic_activation": "silu"})
+    assert all(activations_in(actor) == {torch.nn.ELU} for actor in split.actors)
+    assert activations_in(split.critic) == activations_in(split.target_critic) == {torch.nn.SiLU}
+    same = make_algo("maddpg", spec, model={"activation": "tanh"})  # null: the actors' one
+    assert activations_in(same.critic) == {torch.nn.Tanh}

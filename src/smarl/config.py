@@ -55,6 +55,8 @@ class ModelConfig:
     actor_hidden: list[int] = field(default_factory=lambda: [64, 64])
     critic_hidden: list[int] = field(default_factory=lambda: [64, 64])
     activation: Activation = Activation.elu
+    # The critics' hidden activation where it should differ from the actors'; null = activation.
+    critic_activation: Activation | None = None
     # Output layer of the actors from U(-v, v) (DDPG's 3e-3: initial actions near 0);
     # null = PyTorch's default initialisation.
     actor_final_init: float | None = None

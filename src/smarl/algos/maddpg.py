@@ -79,8 +79,9 @@ class MADDPG(Algorithm):
         ).to(self.device)
         critic_in = sum(spec.obs_dims) + sum(spec.act_dims)
         self.heads = 2 if cfg.critic.twin else 1  # critics per role; member h * N + i
+        critic_activation = cfg.model.critic_activation or cfg.model.activation
         self.critic = CriticEnsemble(
-            self.heads * self.n, critic_in, cfg.model.critic_hidden, cfg.model.activation
+            self.heads * self.n, critic_in, cfg.model.critic_hidden, critic_activation
         ).to(self.device)
         self.target_actors = copy.deepcopy(self.actors).requires_grad_(False)
         self.target_critic = copy.deepcopy(self.critic).requires_grad_(False)

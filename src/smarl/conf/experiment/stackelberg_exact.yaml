@@ -11,12 +11,13 @@ algo:
   follower_scale: alpha
   follower_norm: none
   lr_final: 0.1   # learning rates decay linearly to 0.1x: the last few percent of accuracy
-  # SiLU, smooth to every order: the critic's action-gradient, which the exact gradient
-  # differentiates, is 5-10x closer to the reward's than ELU's (whose curvature jumps at 0)
-  # when both are regressed on the chain's exact rewards (scripts/chain_probe.py critic);
-  # docs/market-hierarchies.md section 9.
+  # SiLU critics, smooth to every order: the critic's action-gradient, which the exact
+  # gradient differentiates, is 5-10x closer to the reward's than an ELU critic's (ELU's
+  # curvature jumps at 0) when both are regressed on the chain's exact rewards
+  # (scripts/chain_probe.py critic). The actors stay ELU: SiLU actors too put [0,1,1,1,1]
+  # seed 0 at 13.5%. docs/market-hierarchies.md section 9.
   model:
-    activation: silu
+    critic_activation: silu
   # Room-scaled exploration: std max(0.3 (1 - |a|), 0.1) at a constant sigma 0.3. A leader in
   # the middle of the box (a = 0: every single leader) varies its commitment 3x as widely as
   # with the default 0.3 -> 0.1, so its followers' response slopes, on which its exact
