@@ -61,11 +61,21 @@ def with_obs(actions: torch.Tensor) -> torch.Tensor:
 
 
 def fit(net: torch.nn.Module, loss_fn, args: argparse.Namespace) -> None:
+    """Adam on ``loss_fn(batch)``; batches are fresh draws, or with ``--buffer`` rows drawn from
+    a FIFO of that many rows that gets 64 new rows every 16 updates (SMARL's data flow: 64
+    copies, 0.25 updates per env step)."""
     opt = torch.optim.Adam(net.parameters(), lr=args.lr)
+    pool = sample_actions(args.buffer, args.respond) if args.buffer else None
     for t in range(args.updates):
         for group in opt.param_groups:
             group["lr"] = args.lr * (1 - (1 - args.lr_final) * t / args.updates)
-        loss = loss_fn(sample_actions(args.batch, args.respond))
+        if pool is None:
+            batch = sample_actions(args.batch, args.respond)
+        else:
+            if t % 16 == 0:
+                pool = torch.cat([pool[64:], sample_actions(64, args.respond)])
+            batch = pool[torch.randint(len(pool), (args.batch,))]
+        loss = loss_fn(batch)
         opt.zero_grad()
         loss.backward()
         torch.nn.utils.clip_grad_norm_(net.parameters(), 0.5)
@@ -117,6 +127,7 @@ def main() -> None:
     parser.add_argument("--free", type=float, default=0.0, help="algo.actor_preact_free")
     parser.add_argument("--updates", type=int, default=15000)  # a 4-firm run's updates
     parser.add_argument("--batch", type=int, default=256)
+    parser.add_argument("--buffer", type=int, default=0, help="replay rows; 0 = fresh draws")
     parser.add_argument(
         "--respond", action="store_true", help="followers' actions respond to their leaders'"
     )
@@ -127,7 +138,7 @@ def main() -> None:
     probe = probe_actor if args.probe == "actor" else probe_critic
     print(
         f"{args.probe}, {args.activation}, reg={args.reg} free={args.free}, "
-        f"batch {args.batch}, respond={args.respond}"
+        f"batch {args.batch}, respond={args.respond}, buffer={args.buffer or 'fresh'}"
     )
     for seed in args.seeds:
         torch.manual_seed(seed)
