@@ -79,7 +79,7 @@ def test_smarl_exact_finds_stackelberg_other_structures(compose, tmp_path, level
     "overrides, rel",
     [
         (["env.demand=100", "env.cost=10"], 0.05),
-        # seed 0 measured 3.4% with room-scaled exploration (6.6% before)
+        # seed 0 measured 2.2% with SiLU critics (3.4% with ELU ones, 6.6% before room noise)
         (["env.levels=[0,1,1,1]", "env.demand=60", "env.cost=20"], 0.05),
     ],
     ids=["duopoly-100-10", "1-leader-3-followers-60-20"],
