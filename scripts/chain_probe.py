@@ -16,10 +16,20 @@ drawn from that spread. Prints the error of the action-gradient SMARL differenti
 equilibrium: the leader's total derivative ``dQ_0/da_0 + sum_k dQ_0/da_k da_k/da_0`` (the
 responses' slopes -1/2, -1/4, -1/8) and the bottom firm's own ``dQ_3/da_3``; both are 0 exactly.
 
+``learner``: the bottom firm's actor *and* its critic (``--ensemble`` heads, the actor follows
+their mean), learning together from a FIFO replay of their own noisy actions (room-scaled std
+``max(sigma (1 - |a|), floor)``, 64 rows every 16 updates, ``--critic-updates`` critic steps per
+actor step), against leaders that do not learn: the smallest case of SMARL's data flow. Prints
+the greedy action at the leaders' mean against the best response, and there the actor's
+critic's own ``dQ/da``, a witness critic's (trained on the same batches, never followed by the
+actor) and the true one.
+
     python scripts/chain_probe.py actor --seeds 0 1 2 3 [--free 2.0] [--activation silu]
     python scripts/chain_probe.py critic --seeds 0 1 2 3 [--activation silu]
+    python scripts/chain_probe.py learner --seeds 0 1 --buffer 4096 --critic-activation silu \
+        [--reg 0] [--critic-updates 4] [--ensemble 4] [--floor 0.2] [--actor-lr 2e-4]
 
-docs/market-hierarchies.md section 8.4 has the figures.
+docs/market-hierarchies.md sections 9 and 10 have the figures.
 """
 
 from __future__ import annotations
@@ -28,7 +38,7 @@ import argparse
 
 import torch
 
-from smarl.nets import Actor, mlp
+from smarl.nets import Actor, CriticEnsemble, mlp
 
 EQUILIBRIUM = torch.tensor([0.0, -0.5, -0.75, -0.875])
 SPREAD = torch.tensor([0.3, 0.15, 0.1, 0.1])
@@ -118,9 +128,83 @@ def probe_critic(args: argparse.Namespace) -> str:
     )
 
 
+def probe_learner(args: argparse.Namespace) -> str:
+    """The bottom firm's actor and its critic, learning together from a replay of their own
+    noisy actions (SMARL's data flow), against leaders that do not learn."""
+    if args.buffer < 64:
+        raise SystemExit("chain_probe.py learner: --buffer must be >= 64 replay rows, e.g. 4096")
+    actor = Actor(4, 1, [64, 64], args.activation)
+    heads = args.ensemble
+    critic_net = CriticEnsemble(heads, 5, [64, 64], args.critic_activation or args.activation)
+
+    def critic(joint: torch.Tensor) -> torch.Tensor:  # [B, 5] -> [B, heads]
+        return critic_net(joint.expand(heads, -1, -1)).T
+
+    # a witness: one more critic trained on the same batches that the actor never follows;
+    # where it is right and the actor's critic is not, the actor selects its critic's errors
+    witness = CriticEnsemble(1, 5, [64, 64], args.critic_activation or args.activation)
+    opt_witness = torch.optim.Adam(witness.parameters(), lr=args.lr)
+
+    lrs = {"actor": args.actor_lr or args.lr, "critic": args.lr}
+    opt_actor = torch.optim.Adam(actor.parameters(), lr=lrs["actor"])
+    opt_critic = torch.optim.Adam(critic_net.parameters(), lr=lrs["critic"])
+
+    def explore(count: int) -> torch.Tensor:
+        joint = sample_actions(count, args.respond)
+        with torch.no_grad():
+            greedy = actor(with_obs(joint[:, :3]))
+        std = (args.sigma * (1 - greedy.abs())).clamp_min(args.floor)
+        joint[:, 3:] = (greedy + std * torch.randn_like(greedy)).clamp(-1, 1)
+        return joint
+
+    def fit_critics(batch: torch.Tensor) -> None:
+        target = rewards(batch)[:, 3]
+        critic_loss = (critic(with_obs(batch)) - target[:, None]).pow(2).mean(0).sum()
+        opt_critic.zero_grad()
+        critic_loss.backward()
+        critic_net.clip_member_grads_(0.5)
+        opt_critic.step()
+        witness_loss = (witness(with_obs(batch).unsqueeze(0))[0] - target).pow(2).mean()
+        opt_witness.zero_grad()
+        witness_loss.backward()
+        witness.clip_member_grads_(0.5)
+        opt_witness.step()
+
+    pool = explore(args.buffer)
+    for t in range(args.updates):
+        for name, opt in (("actor", opt_actor), ("critic", opt_critic), ("critic", opt_witness)):
+            for group in opt.param_groups:
+                group["lr"] = lrs[name] * (1 - (1 - args.lr_final) * t / args.updates)
+        if t % 16 == 0:  # 64 copies, 0.25 updates per env step
+            pool = torch.cat([pool[64:], explore(64)])
+        for _ in range(args.critic_updates):
+            batch = pool[torch.randint(len(pool), (args.batch,))]
+            fit_critics(batch)
+        pre = actor.net(with_obs(batch[:, :3]))
+        live = torch.cat([batch[:, :3], torch.tanh(pre)], 1)
+        actor_loss = -critic(with_obs(live)).mean() + args.reg * pre.pow(2).mean()
+        opt_actor.zero_grad()
+        actor_loss.backward()
+        torch.nn.utils.clip_grad_norm_(actor.parameters(), 0.5)
+        opt_actor.step()
+    centre = EQUILIBRIUM.unsqueeze(0).clone()
+    with torch.no_grad():
+        centre[:, 3:] = actor(with_obs(centre[:, :3]))
+    action = centre[0, 3].item()
+    centre.requires_grad_(True)
+    (own,) = torch.autograd.grad(critic(with_obs(centre)).mean(), centre)
+    (true,) = torch.autograd.grad(rewards(centre)[0, 3], centre)
+    (seen,) = torch.autograd.grad(witness(with_obs(centre).unsqueeze(0)).sum(), centre)
+    quantity = (action - EQUILIBRIUM[3].item()) / (EQUILIBRIUM[3].item() + 1)
+    return (
+        f"a={action:.4f} (quantity {100 * quantity:+.1f}%)  at it dQ/da: critic "
+        f"{own[0, 3].item():+.4f}, witness {seen[0, 3].item():+.4f}, true {true[0, 3].item():+.4f}"
+    )
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("probe", choices=["actor", "critic"])
+    parser.add_argument("probe", choices=["actor", "critic", "learner"])
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2, 3])
     parser.add_argument("--activation", default="elu", help="algo.model.activation")
     parser.add_argument("--reg", type=float, default=1e-3, help="algo.actor_preact_reg")
@@ -131,11 +215,17 @@ def main() -> None:
     parser.add_argument(
         "--respond", action="store_true", help="followers' actions respond to their leaders'"
     )
+    parser.add_argument("--critic-activation", default=None, help="learner's critic; None = same")
+    parser.add_argument("--ensemble", type=int, default=1, help="learner: critic heads, mean")
+    parser.add_argument("--sigma", type=float, default=0.3, help="learner: room-scaled std")
+    parser.add_argument("--floor", type=float, default=0.1, help="learner: the std's floor")
+    parser.add_argument("--critic-updates", type=int, default=1, help="learner: per actor update")
     parser.add_argument("--lr", type=float, default=1e-3)
+    parser.add_argument("--actor-lr", type=float, default=None, help="learner; None = --lr")
     parser.add_argument("--lr-final", type=float, default=0.1)
     args = parser.parse_args()
     torch.set_num_threads(1)
-    probe = probe_actor if args.probe == "actor" else probe_critic
+    probe = {"actor": probe_actor, "critic": probe_critic, "learner": probe_learner}[args.probe]
     print(
         f"{args.probe}, {args.activation}, reg={args.reg} free={args.free}, "
         f"batch {args.batch}, respond={args.respond}, buffer={args.buffer or 'fresh'}"

@@ -74,6 +74,11 @@ class CriticConfig:
     # Clipped double-Q (TD3, Fujimoto et al. 2018): two critics per role, trained on the same
     # target, the target bootstraps from the smaller; the actors follow the first critic.
     twin: bool = False
+    # An ensemble of this many independently initialised critics per role, trained on the
+    # same batches and target; the actors (and the target) use their mean, whose action-
+    # gradient has the members' independent fitting errors averaged out. 1 = one critic.
+    # Not combined with twin (whose target takes the smaller head).
+    ensemble: int = 1
     # Target policy smoothing (TD3): the critic target's next actions get Gaussian noise of
     # this std, clipped to +-target_noise_clip, then clamped to [-1, 1], so that the actors
     # cannot exploit a narrow peak of critic error. 0 disables it (MADDPG, thesis).
