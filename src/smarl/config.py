@@ -126,6 +126,7 @@ class AlgoConfig:
     # code: keeps policies out of tanh saturation, where the policy gradient vanishes and an
     # actor pushed to a bound (e.g. a firm at quantity 0) could not come back. 0 disables it.
     actor_preact_reg: float = 1e-3
+    actor_preact_free: float = 0.0  # trial (issue 14, round 4): penalty beyond |pre| > free only
     # Per action dimension factor on the action noise (gaussian, ou) and on the critic's
     # target smoothing noise and its clip (e.g. [1.0, 0.1]: a tenth on the highway's steering).
     # null = 1 everywhere.
