@@ -70,6 +70,11 @@ def with_obs(actions: torch.Tensor) -> torch.Tensor:
     return torch.cat([torch.ones(actions.shape[0], 1), actions], 1)
 
 
+def penalty(pre: torch.Tensor, free: float) -> torch.Tensor:
+    """The pre-activation penalty ``mean(relu(|pre| - free)^2)``; free 0: MADDPG's mean(pre^2)."""
+    return (pre.abs() - free).clamp_min(0).pow(2).mean()
+
+
 def fit(net: torch.nn.Module, loss_fn, args: argparse.Namespace) -> None:
     """Adam on ``loss_fn(batch)``; batches are fresh draws, or with ``--buffer`` rows drawn from
     a FIFO of that many rows that gets 64 new rows every 16 updates (SMARL's data flow: 64
@@ -98,9 +103,8 @@ def probe_actor(args: argparse.Namespace) -> str:
     def loss(actions: torch.Tensor) -> torch.Tensor:
         leaders = actions[:, :3]
         pre = actor.net(with_obs(leaders))
-        penalty = (pre.abs() - args.free).clamp_min(0).pow(2).mean()  # free 0: mean(pre^2)
         own = torch.cat([leaders, torch.tanh(pre)], 1)
-        return -rewards(own)[:, 3].mean() + args.reg * penalty
+        return -rewards(own)[:, 3].mean() + args.reg * penalty(pre, args.free)
 
     fit(actor, loss, args)
     centre = EQUILIBRIUM[:3].unsqueeze(0).requires_grad_(True)
@@ -182,7 +186,7 @@ def probe_learner(args: argparse.Namespace) -> str:
             fit_critics(batch)
         pre = actor.net(with_obs(batch[:, :3]))
         live = torch.cat([batch[:, :3], torch.tanh(pre)], 1)
-        actor_loss = -critic(with_obs(live)).mean() + args.reg * pre.pow(2).mean()
+        actor_loss = -critic(with_obs(live)).mean() + args.reg * penalty(pre, args.free)
         opt_actor.zero_grad()
         actor_loss.backward()
         torch.nn.utils.clip_grad_norm_(actor.parameters(), 0.5)

@@ -146,37 +146,6 @@ def test_twin_critics_bootstrap_from_the_smaller_head():
     assert (algo.critic.net[0].weight.detach() != before).flatten(1).any(1).all()
 
 
-def test_critic_ensemble_actors_and_target_use_the_heads_mean():
-    spec = make_spec([0, 0], obs_dims=[2, 3], act_dims=[1, 2])
-    algo = linear_maddpg(spec, gamma=0.9, critic={"ensemble": 3})
-    assert algo.critic.members == 6  # member h * N + i
-    batch = random_batch(spec, size=5)
-    inp = target_critic_input_by_hand(algo, batch)
-    target_layer = algo.target_critic.net[0]
-    x = torch.cat([*batch.obs, *batch.act], 1)
-    layer = algo.critic.net[0]
-    q = algo.critic_values(algo.critic, batch.obs, algo.joint_actions([batch.act] * 2))
-    y = algo.critic_target(batch)
-    for i in range(2):
-        rows = [h * 2 + i for h in range(3)]
-        q_next = torch.stack([inp @ target_layer.weight[r] + target_layer.bias[r] for r in rows])
-        expected = batch.reward[:, i] + 0.9 * (1 - batch.done[:, i]) * q_next.mean(0).squeeze(1)
-        torch.testing.assert_close(y[:, i], expected)
-        heads = torch.stack([x @ layer.weight[r] + layer.bias[r] for r in rows])
-        torch.testing.assert_close(q[i], heads.mean(0).squeeze(1))
-    # the heads start apart (independent initialisation), so their mean is not one head's
-    assert not torch.allclose(layer.weight[0], layer.weight[2])
-
-
-@pytest.mark.parametrize(
-    ("critic", "message"),
-    [({"ensemble": 0}, "ensemble must be >= 1"), ({"ensemble": 2, "twin": True}, "do not combine")],
-)
-def test_bad_critic_ensemble_is_refused(critic, message):
-    with pytest.raises(ConfigError, match=message):
-        linear_maddpg(make_spec([0, 0]), critic=critic)
-
-
 def test_huber_critic_loss_by_hand():
     """Quadratic within delta of the target, linear beyond; each row's gradient bounded."""
     spec = make_spec([0, 0], obs_dims=[2, 3], act_dims=[1, 2])

@@ -74,11 +74,6 @@ class CriticConfig:
     # Clipped double-Q (TD3, Fujimoto et al. 2018): two critics per role, trained on the same
     # target, the target bootstraps from the smaller; the actors follow the first critic.
     twin: bool = False
-    # An ensemble of this many independently initialised critics per role, trained on the
-    # same batches and target; the actors (and the target) use their mean, whose action-
-    # gradient has the members' independent fitting errors averaged out. 1 = one critic.
-    # Not combined with twin (whose target takes the smaller head).
-    ensemble: int = 1
     # Target policy smoothing (TD3): the critic target's next actions get Gaussian noise of
     # this std, clipped to +-target_noise_clip, then clamped to [-1, 1], so that the actors
     # cannot exploit a narrow peak of critic error. 0 disables it (MADDPG, thesis).
@@ -126,7 +121,6 @@ class AlgoConfig:
     # code: keeps policies out of tanh saturation, where the policy gradient vanishes and an
     # actor pushed to a bound (e.g. a firm at quantity 0) could not come back. 0 disables it.
     actor_preact_reg: float = 1e-3
-    actor_preact_free: float = 0.0  # trial (issue 14, round 4): penalty beyond |pre| > free only
     # Per action dimension factor on the action noise (gaussian, ou) and on the critic's
     # target smoothing noise and its clip (e.g. [1.0, 0.1]: a tenth on the highway's steering).
     # null = 1 everywhere.

@@ -78,7 +78,7 @@ class MADDPG(Algorithm):
             for i in range(self.n)
         ).to(self.device)
         critic_in = sum(spec.obs_dims) + sum(spec.act_dims)
-        self.heads = 2 if cfg.critic.twin else int(cfg.critic.ensemble)  # per role; member h*N+i
+        self.heads = 2 if cfg.critic.twin else 1  # critics per role; member h * N + i
         critic_activation = cfg.model.critic_activation or cfg.model.activation
         self.critic = CriticEnsemble(
             self.heads * self.n, critic_in, cfg.model.critic_hidden, critic_activation
@@ -175,13 +175,6 @@ class MADDPG(Algorithm):
             raise ConfigError(f"algo.critic.policy_delay must be >= 1, got {critic.policy_delay}")
         if critic.huber_delta <= 0:
             raise ConfigError(f"algo.critic.huber_delta must be > 0, got {critic.huber_delta}")
-        if critic.ensemble < 1:
-            raise ConfigError(f"algo.critic.ensemble must be >= 1, got {critic.ensemble}")
-        if critic.twin and critic.ensemble > 1:
-            raise ConfigError(
-                f"algo.critic.twin and algo.critic.ensemble={critic.ensemble} do not combine: "
-                "twin critics bootstrap from the smaller head, an ensemble from the mean"
-            )
 
     def make_bootstrap_bounds(self) -> tuple[float, float] | None:
         """``algo.critic.bound_bootstrap``: the range of a discounted return, from the rewards."""
@@ -249,13 +242,7 @@ class MADDPG(Algorithm):
     def critic_values(self, critic: CriticEnsemble, obs: Sequence[Tensor], joint: Tensor) -> Tensor:
         """``Q_i(x, joint[i])`` for every role ``i`` (first head): ``[N, B]``; ``x`` = all
         observations. What the actors (and M3DDPG's adversary) differentiate."""
-        heads = self.critic_heads(critic, obs, joint)
-        return heads[0] if self.cfg.critic.twin else heads.mean(dim=0)
-
-    def reduce_heads(self, heads: Tensor) -> Tensor:
-        """The bootstrap value from ``[heads, N, B]`` target critics: the smaller of twin
-        critics (clipped double-Q), else the ensemble's mean."""
-        return heads.amin(dim=0) if self.cfg.critic.twin else heads.mean(dim=0)
+        return self.critic_heads(critic, obs, joint)[0]
 
     def live_actions(self, batch: Batch) -> tuple[list[Tensor], Tensor]:
         """``a_i = mu_i(o_i, a_L(i))`` for every role (leaders' actions from the buffer), and the
@@ -264,11 +251,7 @@ class MADDPG(Algorithm):
             self.actors[i].net(self.hierarchy.policy_input(i, batch.obs[i], batch.act))
             for i in range(self.n)
         ]
-        free = self.cfg.actor_preact_free  # the penalty acts beyond |pre| > free only
-        penalty = [
-            (p.abs() - free).clamp_min(0).pow(2).mean() if free else p.pow(2).mean() for p in pre
-        ]
-        return [torch.tanh(p) for p in pre], torch.stack(penalty)
+        return [torch.tanh(p) for p in pre], torch.stack([p.pow(2).mean() for p in pre])
 
     def target_actions(self, next_obs: list[Tensor]) -> list[Tensor]:
         """Target policies' actions at ``x'``, level by level (SPEC 3.2; flat for MADDPG).
@@ -340,7 +323,7 @@ class MADDPG(Algorithm):
         joint = self.joint_actions([next_actions] * self.n)
         joint = self.adversarial_joint(self.target_critic, next_obs, joint)  # M3DDPG eq. 2.10
         # [B, N]; with twin critics the smaller of the two (clipped double-Q)
-        q_next = self.reduce_heads(self.critic_heads(self.target_critic, next_obs, joint)).T
+        q_next = self.critic_heads(self.target_critic, next_obs, joint).amin(dim=0).T
         if self.bootstrap_bounds is not None:
             q_next = q_next.clamp(*self.bootstrap_bounds)
         if batch.next_role is not None:
@@ -428,7 +411,7 @@ class MADDPG(Algorithm):
         heads = self.critic_heads(
             self.target_critic, next_obs, self.joint_actions([next_actions] * self.n)
         )
-        return {"target": target, "q": q, "q_next": self.reduce_heads(heads)}
+        return {"target": target, "q": q, "q_next": heads.amin(dim=0)}
 
     def state_dict(self) -> dict[str, Any]:
         return {
