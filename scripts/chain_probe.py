@@ -191,6 +191,8 @@ def probe_learner(args: argparse.Namespace) -> str:
         actor_loss.backward()
         torch.nn.utils.clip_grad_norm_(actor.parameters(), 0.5)
         opt_actor.step()
+    leaders = EQUILIBRIUM[:3].unsqueeze(0).requires_grad_(True)
+    (slopes,) = torch.autograd.grad(actor(with_obs(leaders)).sum(), leaders)
     centre = EQUILIBRIUM.unsqueeze(0).clone()
     with torch.no_grad():
         centre[:, 3:] = actor(with_obs(centre[:, :3]))
@@ -203,6 +205,7 @@ def probe_learner(args: argparse.Namespace) -> str:
     return (
         f"a={action:.4f} (quantity {100 * quantity:+.1f}%)  at it dQ/da: critic "
         f"{own[0, 3].item():+.4f}, witness {seen[0, 3].item():+.4f}, true {true[0, 3].item():+.4f}"
+        f"  slopes {[round(x, 3) for x in slopes[0].tolist()]} (best response -0.5)"
     )
 
 
