@@ -16,8 +16,10 @@ drawn from that spread. Prints the error of the action-gradient SMARL differenti
 equilibrium: the leader's total derivative ``dQ_0/da_0 + sum_k dQ_0/da_k da_k/da_0`` (the
 responses' slopes -1/2, -1/4, -1/8) and the bottom firm's own ``dQ_3/da_3``; both are 0 exactly.
 
-``learner``: the bottom firm's actor *and* its critic (``--ensemble`` heads, the actor follows
-their mean), learning together from a FIFO replay of their own noisy actions (room-scaled std
+``learner``: one firm's actor *and* its critic (``--ensemble`` heads, the actor follows their
+mean; the bottom firm, or with ``--firm 2`` or ``1`` a middle firm whose followers respond
+exactly, level by level, with its total derivative printed), learning together from a FIFO
+replay of their own noisy actions (room-scaled std
 ``max(sigma (1 - |a|), floor)``, 64 rows every 16 updates, ``--critic-updates`` critic steps per
 actor step), against leaders that do not learn: the smallest case of SMARL's data flow. Prints
 the greedy action at the leaders' mean against the best response, and there the actor's
@@ -27,7 +29,7 @@ actor) and the true one.
     python scripts/chain_probe.py actor --seeds 0 1 2 3 [--free 2.0] [--activation silu]
     python scripts/chain_probe.py critic --seeds 0 1 2 3 [--activation silu]
     python scripts/chain_probe.py learner --seeds 0 1 --buffer 4096 --critic-activation silu \
-        [--reg 0] [--critic-updates 4] [--ensemble 4] [--floor 0.2] [--actor-lr 2e-4]
+        [--firm 2] [--reg 0] [--critic-updates 4] [--free 2] [--ensemble 4] [--floor 0.2]
 
 docs/market-hierarchies.md sections 9 and 10 have the figures.
 """
@@ -132,12 +134,22 @@ def probe_critic(args: argparse.Namespace) -> str:
     )
 
 
+def chain_response(above: torch.Tensor) -> torch.Tensor:
+    """The exact (Stackelberg) response of the chain's next firm to the ``j`` firms above it,
+    ``[B, j] -> [B, 1]``: ``x_j = (1 - sum_{i<j} x_i) / 2``, i.e. ``a_j = -sum_{i<j} x_i``
+    (the firms below j respond in turn)."""
+    return -((above + 1) / 2).sum(1, keepdim=True).clamp(max=1.0)
+
+
 def probe_learner(args: argparse.Namespace) -> str:
-    """The bottom firm's actor and its critic, learning together from a replay of their own
-    noisy actions (SMARL's data flow), against leaders that do not learn."""
+    """Firm ``--firm``'s actor and its critic, learning together from a replay of their own
+    noisy actions (SMARL's data flow), against leaders that do not learn; the firms below it
+    (``--firm 1`` or ``2``) respond exactly, level by level, and explore with their spread, and
+    the actor differentiates through those responses, as SMARL's response cascade does."""
     if args.buffer < 64:
         raise SystemExit("chain_probe.py learner: --buffer must be >= 64 replay rows, e.g. 4096")
-    actor = Actor(4, 1, [64, 64], args.activation)
+    k = args.firm
+    actor = Actor(1 + k, 1, [64, 64], args.activation)
     heads = args.ensemble
     critic_net = CriticEnsemble(heads, 5, [64, 64], args.critic_activation or args.activation)
 
@@ -153,16 +165,27 @@ def probe_learner(args: argparse.Namespace) -> str:
     opt_actor = torch.optim.Adam(actor.parameters(), lr=lrs["actor"])
     opt_critic = torch.optim.Adam(critic_net.parameters(), lr=lrs["critic"])
 
+    def with_own(leaders: torch.Tensor, own: torch.Tensor) -> torch.Tensor:
+        """The joint action from the leaders' and the learner's; the firms below the learner
+        respond exactly, level by level (the response cascade)."""
+        joint = torch.cat([leaders, own], 1)
+        while joint.shape[1] < 4:
+            joint = torch.cat([joint, chain_response(joint)], 1)
+        return joint
+
     def explore(count: int) -> torch.Tensor:
         joint = sample_actions(count, args.respond)
         with torch.no_grad():
-            greedy = actor(with_obs(joint[:, :3]))
+            greedy = actor(with_obs(joint[:, :k]))
         std = (args.sigma * (1 - greedy.abs())).clamp_min(args.floor)
-        joint[:, 3:] = (greedy + std * torch.randn_like(greedy)).clamp(-1, 1)
+        joint[:, k : k + 1] = (greedy + std * torch.randn_like(greedy)).clamp(-1, 1)
+        for j in range(k + 1, 4):  # followers explore around their exact responses
+            noise = SPREAD[j] * torch.randn(count, 1)
+            joint[:, j : j + 1] = (chain_response(joint[:, :j]) + noise).clamp(-1, 1)
         return joint
 
     def fit_critics(batch: torch.Tensor) -> None:
-        target = rewards(batch)[:, 3]
+        target = rewards(batch)[:, k]
         critic_loss = (critic(with_obs(batch)) - target[:, None]).pow(2).mean(0).sum()
         opt_critic.zero_grad()
         critic_loss.backward()
@@ -184,27 +207,32 @@ def probe_learner(args: argparse.Namespace) -> str:
         for _ in range(args.critic_updates):
             batch = pool[torch.randint(len(pool), (args.batch,))]
             fit_critics(batch)
-        pre = actor.net(with_obs(batch[:, :3]))
-        live = torch.cat([batch[:, :3], torch.tanh(pre)], 1)
+        pre = actor.net(with_obs(batch[:, :k]))
+        live = with_own(batch[:, :k], torch.tanh(pre))
         actor_loss = -critic(with_obs(live)).mean() + args.reg * penalty(pre, args.free)
         opt_actor.zero_grad()
         actor_loss.backward()
         torch.nn.utils.clip_grad_norm_(actor.parameters(), 0.5)
         opt_actor.step()
-    leaders = EQUILIBRIUM[:3].unsqueeze(0).requires_grad_(True)
+    leaders = EQUILIBRIUM[:k].unsqueeze(0).requires_grad_(True)
     (slopes,) = torch.autograd.grad(actor(with_obs(leaders)).sum(), leaders)
-    centre = EQUILIBRIUM.unsqueeze(0).clone()
     with torch.no_grad():
-        centre[:, 3:] = actor(with_obs(centre[:, :3]))
-    action = centre[0, 3].item()
-    centre.requires_grad_(True)
-    (own,) = torch.autograd.grad(critic(with_obs(centre)).mean(), centre)
-    (true,) = torch.autograd.grad(rewards(centre)[0, 3], centre)
-    (seen,) = torch.autograd.grad(witness(with_obs(centre).unsqueeze(0)).sum(), centre)
-    quantity = (action - EQUILIBRIUM[3].item()) / (EQUILIBRIUM[3].item() + 1)
+        greedy = actor(with_obs(EQUILIBRIUM[:k].unsqueeze(0)))
+    action = greedy.item()
+
+    def total_derivative(value) -> float:
+        """``d/da_k value(a_<k, a_k, a_F(a_k))`` at the greedy action."""
+        own = greedy.clone().requires_grad_(True)
+        (grad,) = torch.autograd.grad(value(with_own(EQUILIBRIUM[:k].unsqueeze(0), own)), own)
+        return grad.item()
+
+    by_critic = total_derivative(lambda j: critic(with_obs(j)).mean())
+    by_witness = total_derivative(lambda j: witness(with_obs(j).unsqueeze(0)).sum())
+    by_reward = total_derivative(lambda j: rewards(j)[0, k])
+    quantity = (action - EQUILIBRIUM[k].item()) / (EQUILIBRIUM[k].item() + 1)
     return (
-        f"a={action:.4f} (quantity {100 * quantity:+.1f}%)  at it dQ/da: critic "
-        f"{own[0, 3].item():+.4f}, witness {seen[0, 3].item():+.4f}, true {true[0, 3].item():+.4f}"
+        f"firm {k}: a={action:.4f} (quantity {100 * quantity:+.1f}%)  at it dQ/da: critic "
+        f"{by_critic:+.4f}, witness {by_witness:+.4f}, true {by_reward:+.4f}"
         f"  slopes {[round(x, 3) for x in slopes[0].tolist()]} (best response -0.5)"
     )
 
@@ -226,6 +254,7 @@ def main() -> None:
     parser.add_argument("--ensemble", type=int, default=1, help="learner: critic heads, mean")
     parser.add_argument("--sigma", type=float, default=0.3, help="learner: room-scaled std")
     parser.add_argument("--floor", type=float, default=0.1, help="learner: the std's floor")
+    parser.add_argument("--firm", type=int, choices=[1, 2, 3], default=3, help="learner: which")
     parser.add_argument("--critic-updates", type=int, default=1, help="learner: per actor update")
     parser.add_argument("--lr", type=float, default=1e-3)
     parser.add_argument("--actor-lr", type=float, default=None, help="learner; None = --lr")
