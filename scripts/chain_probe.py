@@ -77,6 +77,20 @@ def penalty(pre: torch.Tensor, free: float) -> torch.Tensor:
     return (pre.abs() - free).clamp_min(0).pow(2).mean()
 
 
+def decay_lr(opt: torch.optim.Optimizer, base: float, t: int, args: argparse.Namespace) -> None:
+    """Linear decay from ``base`` to ``lr_final * base`` over ``--updates`` (SMARL's lr_final)."""
+    for group in opt.param_groups:
+        group["lr"] = base * (1 - (1 - args.lr_final) * t / args.updates)
+
+
+def regress_step(net: CriticEnsemble, opt: torch.optim.Optimizer, pred, target) -> None:
+    """One clipped Adam step on the members' summed mean squared errors (SMARL's critic step)."""
+    opt.zero_grad()
+    (pred - target).pow(2).mean(-1).sum().backward()
+    net.clip_member_grads_(0.5)
+    opt.step()
+
+
 def fit(net: torch.nn.Module, loss_fn, args: argparse.Namespace) -> None:
     """Adam on ``loss_fn(batch)``; batches are fresh draws, or with ``--buffer`` rows drawn from
     a FIFO of that many rows that gets 64 new rows every 16 updates (SMARL's data flow: 64
@@ -84,8 +98,7 @@ def fit(net: torch.nn.Module, loss_fn, args: argparse.Namespace) -> None:
     opt = torch.optim.Adam(net.parameters(), lr=args.lr)
     pool = sample_actions(args.buffer, args.respond) if args.buffer else None
     for t in range(args.updates):
-        for group in opt.param_groups:
-            group["lr"] = args.lr * (1 - (1 - args.lr_final) * t / args.updates)
+        decay_lr(opt, args.lr, t, args)
         if pool is None:
             batch = sample_actions(args.batch, args.respond)
         else:
@@ -186,22 +199,13 @@ def probe_learner(args: argparse.Namespace) -> str:
 
     def fit_critics(batch: torch.Tensor) -> None:
         target = rewards(batch)[:, k]
-        critic_loss = (critic(with_obs(batch)) - target[:, None]).pow(2).mean(0).sum()
-        opt_critic.zero_grad()
-        critic_loss.backward()
-        critic_net.clip_member_grads_(0.5)
-        opt_critic.step()
-        witness_loss = (witness(with_obs(batch).unsqueeze(0))[0] - target).pow(2).mean()
-        opt_witness.zero_grad()
-        witness_loss.backward()
-        witness.clip_member_grads_(0.5)
-        opt_witness.step()
+        regress_step(critic_net, opt_critic, critic(with_obs(batch)).T, target)
+        regress_step(witness, opt_witness, witness(with_obs(batch).unsqueeze(0)), target)
 
     pool = explore(args.buffer)
     for t in range(args.updates):
         for name, opt in (("actor", opt_actor), ("critic", opt_critic), ("critic", opt_witness)):
-            for group in opt.param_groups:
-                group["lr"] = lrs[name] * (1 - (1 - args.lr_final) * t / args.updates)
+            decay_lr(opt, lrs[name], t, args)
         if t % 16 == 0:  # 64 copies, 0.25 updates per env step
             pool = torch.cat([pool[64:], explore(64)])
         for _ in range(args.critic_updates):
@@ -243,7 +247,9 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2, 3])
     parser.add_argument("--activation", default="elu", help="algo.model.activation")
     parser.add_argument("--reg", type=float, default=1e-3, help="algo.actor_preact_reg")
-    parser.add_argument("--free", type=float, default=0.0, help="algo.actor_preact_free")
+    parser.add_argument(
+        "--free", type=float, default=0.0, help="penalty only beyond |pre| > free (a trial)"
+    )
     parser.add_argument("--updates", type=int, default=15000)  # a 4-firm run's updates
     parser.add_argument("--batch", type=int, default=256)
     parser.add_argument("--buffer", type=int, default=0, help="replay rows; 0 = fresh draws")
