@@ -154,6 +154,40 @@ def chain_response(above: torch.Tensor) -> torch.Tensor:
     return -((above + 1) / 2).sum(1, keepdim=True).clamp(max=1.0)
 
 
+def firm2_best_response(bottom: torch.nn.Module | None, above: torch.Tensor) -> float:
+    """Firm 2's best response (true reward, a grid of 4001 and a parabola through the best
+    three) to firms 0 and 1 at ``above`` ``[2]``, with firm 3 responding through ``bottom``'s
+    policy, or exactly (``None``)."""
+    grid = torch.linspace(-1.0, 0.0, 4001).unsqueeze(1)
+    joint = torch.cat([above.expand(len(grid), 2), grid], 1)
+    with torch.no_grad():
+        a3 = chain_response(joint) if bottom is None else bottom(with_obs(joint))
+        r = rewards(torch.cat([joint, a3], 1))[:, 2]
+    k = min(max(int(r.argmax()), 1), len(grid) - 2)
+    y0, y1, y2 = (float(r[k + d]) for d in (-1, 0, 1))
+    return float(grid[k]) + 0.5 * (y0 - y2) / (y0 - 2 * y1 + y2) * float(grid[1] - grid[0])
+
+
+def through_bottom(bottom: torch.nn.Module, delta: float = 0.15) -> str:
+    """What a learned bottom firm does to its leader's best response: firm 2's best-response
+    level and its secant slopes over +-delta on firms 0 and 1, through the learned firm 3
+    against through the exact one (level -0.75, slopes -1/2). A firm 3 right to first order
+    (level and slopes) can still move them by its curvature, which firm 2's exact gradient
+    differentiates (docs/market-hierarchies.md section 11)."""
+    centre = EQUILIBRIUM[:2]
+    slopes = []
+    for col in range(2):
+        step = torch.zeros(2)
+        step[col] = delta
+        high = firm2_best_response(bottom, centre + step)
+        low = firm2_best_response(bottom, centre - step)
+        slopes.append(round((high - low) / (2 * delta), 4))
+    return (
+        f"  firm 2's best response through it: a={firm2_best_response(bottom, centre):.4f}, "
+        f"slopes {slopes} (exact follower: -0.75, [-0.5, -0.5])"
+    )
+
+
 def probe_learner(args: argparse.Namespace) -> str:
     """Firm ``--firm``'s actor and its critic, learning together from a replay of their own
     noisy actions (SMARL's data flow), against leaders that do not learn; the firms below it
@@ -238,7 +272,7 @@ def probe_learner(args: argparse.Namespace) -> str:
         f"firm {k}: a={action:.4f} (quantity {100 * quantity:+.1f}%)  at it dQ/da: critic "
         f"{by_critic:+.4f}, witness {by_witness:+.4f}, true {by_reward:+.4f}"
         f"  slopes {[round(x, 3) for x in slopes[0].tolist()]} (best response -0.5)"
-    )
+    ) + (through_bottom(actor) if k == 3 else "")
 
 
 def main() -> None:

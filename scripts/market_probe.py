@@ -15,23 +15,119 @@ prints, at the greedy (noise-free) joint action:
 * where the greedy actions sit in the replay data (quantile of the stored actions);
 * Adam's step per actor relative to its learning rate, ``|m| / sqrt(v)``;
 * for followers with peers: the slope of the stored quantities on their leader's stored quantity
-  over the whole buffer, against their current policy on the same rows (stale peers).
+  over the whole buffer, against their current policy on the same rows (stale peers);
+* per firm, its greedy quantity against its best response to the *learned* policies of the
+  others (true reward, followers recomputed through their policies, peers at their learned
+  response), and per leader of the firm its policy slope against that best response's slope,
+  both as secants over +-``--delta`` of the leader's action; the best response's slope again
+  with every policy replaced by its first-order Taylor expansion at the greedy point, which
+  leaves out the learned responses' curvature (docs/market-hierarchies.md section 11).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 import torch
 
 from smarl.checkpoint import load_checkpoint, typed_config
+from smarl.hierarchy import Hierarchy
 from smarl.registry import load_plugins
 
+ActFn = Callable[[int, torch.Tensor], torch.Tensor]
 
-def probe_checkpoint(state: dict[str, Any]) -> dict[str, Any]:
+
+def linearised(h: Hierarchy, act: ActFn, greedy: list[torch.Tensor]) -> ActFn:
+    """Every policy replaced by its first-order Taylor expansion at the greedy joint action."""
+    expansions = []
+    for j in range(h.n):
+        x0 = h.policy_input(j, torch.ones(1, 1), greedy).clone().requires_grad_(True)
+        y0 = act(j, x0)
+        (jac,) = torch.autograd.grad(y0.sum(), x0)
+        expansions.append((x0.detach(), y0.detach(), jac))
+    return lambda j, x: (
+        expansions[j][1] + ((x - expansions[j][0]) * expansions[j][2]).sum(1, keepdim=True)
+    )
+
+
+def best_response(
+    h: Hierarchy, act: ActFn, reward: Callable, i: int, leaders: dict[int, torch.Tensor]
+) -> tuple[float, float]:
+    """Firm ``i``'s policy action and its best response to the others' policies, given its
+    leaders' actions: peers at their policies' response to those leaders, followers recomputed
+    through theirs for every candidate action (a grid of 4001 with a parabola through the
+    best three)."""
+    n = h.n
+    with torch.no_grad():
+        base = h.cascade(act, [torch.ones(1, 1)] * n, leaders)
+        grid = torch.linspace(-1.0, 1.0, 4001).unsqueeze(1)
+        rows = grid.shape[0]
+        given = {k: v.expand(rows, 1) for k, v in leaders.items()}
+        given.update({p: base[p].expand(rows, 1) for p in h.peers[i]})
+        given[i] = grid
+        r = reward(h.cascade(act, [torch.ones(rows, 1)] * n, given))[:, i]
+    k = min(max(int(r.argmax()), 1), rows - 2)
+    y0, y1, y2 = (float(r[k + d]) for d in (-1, 0, 1))
+    bend = y0 - 2 * y1 + y2
+    shift = 0.5 * (y0 - y2) / bend if bend != 0 else 0.0
+    return float(base[i]), float(grid[k]) + shift * float(grid[1] - grid[0])
+
+
+def levels_at_best_response(
+    h: Hierarchy, act: ActFn, reward: Callable, sweeps: int = 30
+) -> list[float]:
+    """The greedy joint action once every policy is shifted by a constant so that each firm
+    plays its best response to the others (Gauss-Seidel over the firms): the equilibrium the
+    learned *shapes* (slopes, curvature) give, without the firms' level errors."""
+    shift = [0.0] * h.n
+
+    def shifted(j: int, x: torch.Tensor) -> torch.Tensor:
+        return act(j, x) + shift[j]
+
+    for _ in range(sweeps):
+        for i in range(h.n):
+            with torch.no_grad():
+                greedy = h.cascade(shifted, [torch.ones(1, 1)] * h.n)
+            own, br = best_response(h, shifted, reward, i, {k: greedy[k] for k in h.leaders[i]})
+            shift[i] += br - own
+    with torch.no_grad():
+        return [float(a) for a in h.cascade(shifted, [torch.ones(1, 1)] * h.n)]
+
+
+def best_responses(
+    h: Hierarchy, act: ActFn, reward: Callable, greedy: list[torch.Tensor], delta: float, to_q
+) -> dict[str, Any]:
+    """Per firm: (policy, best response) quantity; per leader l: the secant slopes over +-delta
+    of the policy, of the best response, and of the best response to linearised policies; and
+    the equilibrium with every firm's level moved to its best response, the policies' shapes as
+    learned."""
+    flat = linearised(h, act, greedy)
+    out: dict[str, Any] = {}
+    for i in range(h.n):
+        at = {k: greedy[k] for k in h.leaders[i]}
+        own, br = best_response(h, act, reward, i, at)
+        row: dict[str, Any] = {"q(policy,br)": (round(to_q(own), 3), round(to_q(br), 3))}
+        for lead in h.leaders[i]:
+            ends = []
+            for d in (-delta, delta):
+                moved = {**at, lead: greedy[lead] + d}
+                ends.append(
+                    best_response(h, act, reward, i, moved)
+                    + best_response(h, flat, reward, i, moved)[1:]
+                )
+            row[f"slope<-{lead}(policy,br,br_linear)"] = tuple(
+                round((b - a) / (2 * delta), 4) for a, b in zip(*ends, strict=True)
+            )
+        out[str(i)] = row
+    out["q_levels_at_br"] = [round(to_q(a), 3) for a in levels_at_best_response(h, act, reward)]
+    return out
+
+
+def probe_checkpoint(state: dict[str, Any], delta: float = 0.15) -> dict[str, Any]:
     from smarl.buffer import ReplayBuffer
     from smarl.runner import make_algo, make_env
 
@@ -144,6 +240,14 @@ def probe_checkpoint(state: dict[str, Any]) -> dict[str, Any]:
             k += 1
         ratios.append(round(float(torch.stack(vals).mean()), 4))
     out["adam_step_ratio"] = ratios
+    out["best_response"] = best_responses(
+        h,
+        lambda j, x: algo.actors[j](x),
+        lambda acts: env.profits(env.quantities(acts)),
+        greedy,
+        delta,
+        lambda a: a * 0.5 * q_max + 0.5 * q_max,
+    )
     return out
 
 
@@ -151,12 +255,15 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("run", type=Path)
     parser.add_argument("--json", type=Path, default=None)
+    parser.add_argument(
+        "--delta", type=float, default=0.15, help="leader action offset for the secant slopes"
+    )
     args = parser.parse_args()
     load_plugins()
     torch.set_num_threads(1)
     results = []
     for path in sorted((args.run / "checkpoints").glob("*.pt")):
-        res = probe_checkpoint(load_checkpoint(path))
+        res = probe_checkpoint(load_checkpoint(path), args.delta)
         results.append(res)
         print(json.dumps(res))
     if args.json:

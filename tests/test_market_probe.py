@@ -1,0 +1,80 @@
+"""scripts/market_probe.py's best-response diagnostics, on policies that respond exactly.
+
+The probe's verdicts (docs/market-hierarchies.md section 11) rest on these functions: given the
+closed-form responses as policies, every firm must already be its own best response, with the
+closed-form slopes, and the level fixed point must be the closed form.
+"""
+
+import importlib.util
+from pathlib import Path
+
+import pytest
+import torch
+
+from smarl.envs.market import MarketConfig, MarketEnv
+from smarl.hierarchy import Hierarchy
+
+_spec = importlib.util.spec_from_file_location(
+    "market_probe", Path(__file__).parents[1] / "scripts" / "market_probe.py"
+)
+market_probe = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(market_probe)
+
+
+def exact_policies(levels: list[int], q_max: float, margin: float):
+    """Each firm on level h plays ``R / (m_h + 1)`` of the residual ``R = margin - sum q_L``:
+    the closed form's response to any leaders' quantities (SPEC 5.1), in actions."""
+    h = Hierarchy(levels)
+
+    def act(j: int, x: torch.Tensor) -> torch.Tensor:
+        leaders_q = ((x[:, 1:] + 1) / 2 * q_max).sum(1, keepdim=True)
+        q = (margin - leaders_q) / (len(h.peers[j]) + 2)
+        return 2 * q / q_max - 1
+
+    return h, act
+
+
+@pytest.mark.parametrize(
+    "levels,demand,cost",
+    [([0, 1, 2, 3], 120.0, 12.0), ([0, 1, 1, 2], 60.0, 20.0), ([0, 0, 1], 1000.0, 100.0)],
+)
+def test_exact_policies_are_their_own_best_responses(levels, demand, cost) -> None:
+    env = MarketEnv(MarketConfig(levels=levels, demand=demand, cost=cost), num_envs=1)
+    h, act = exact_policies(levels, env.q_max, demand - cost)
+    reward = lambda acts: env.profits(env.quantities(acts))  # noqa: E731
+    with torch.no_grad():
+        greedy = h.cascade(act, [torch.ones(1, 1)] * h.n)
+    to_q = lambda a: (a + 1) / 2 * env.q_max  # noqa: E731
+    found = market_probe.best_responses(h, act, reward, greedy, 0.15, to_q)
+    for i in range(h.n):
+        policy_q, br_q = found[str(i)]["q(policy,br)"]
+        assert policy_q == pytest.approx(env.stackelberg[i], rel=1e-4)
+        assert br_q == pytest.approx(env.stackelberg[i], rel=1e-3)
+        for lead in h.leaders[i]:
+            # partial response to one leader with the others held: -1/(m + 1) on the level
+            expected = -1 / (len(h.peers[i]) + 2)
+            for slope in found[str(i)][f"slope<-{lead}(policy,br,br_linear)"]:
+                assert slope == pytest.approx(expected, abs=2e-3)
+    assert found["q_levels_at_br"] == pytest.approx(env.stackelberg, rel=1e-3)
+
+
+def test_best_response_sees_a_biased_follower() -> None:
+    """A follower that overproduces by 2 units: the leader's best response to it moves by the
+    closed form's amount (the follower's intercept enters the leader's residual at half weight:
+    q_L = (R - c_F) / 2 for a follower q_F = (R - q_L) / 2 + c_F), and the follower's own best
+    response is 2 below its policy."""
+    env = MarketEnv(MarketConfig(levels=[0, 1]), num_envs=1)
+    h, exact = exact_policies([0, 1], env.q_max, 108.0)
+    bias = 2 * 2.0 / env.q_max  # +2 in quantity, in actions
+
+    def act(j: int, x: torch.Tensor) -> torch.Tensor:
+        return exact(j, x) + (bias if j == 1 else 0.0)
+
+    reward = lambda acts: env.profits(env.quantities(acts))  # noqa: E731
+    with torch.no_grad():
+        greedy = h.cascade(act, [torch.ones(1, 1)] * 2)
+    to_q = lambda a: (a + 1) / 2 * env.q_max  # noqa: E731
+    found = market_probe.best_responses(h, act, reward, greedy, 0.15, to_q)
+    assert found["0"]["q(policy,br)"][1] == pytest.approx((108 - 2 * 2.0) / 2, rel=1e-3)
+    policy_q, br_q = found["1"]["q(policy,br)"]
+    assert policy_q - br_q == pytest.approx(2.0, abs=1e-2)
