@@ -8,8 +8,8 @@ plus ``--extra`` (e.g. ``algo.follower_scale=alpha_over_m algo.follower_norm=uni
 thesis's settings), trained in this process, one at a time. After every case the row is
 appended to ``<out>/cases.csv`` (cases already there are skipped, so an interrupted matrix
 continues; several processes may share one ``<out>``) and ``<out>/table.md`` is rewritten:
-worst relative error ``max_k |q_k - q*_k| / q*_k`` over the firms, per structure x price
-(columns: seeds).
+worst relative error ``max_k |q_k - q*_k| / q*_k`` over the firms, per structure (columns:
+price x seed). Without ``--structures`` only the table is rewritten from ``cases.csv``.
 """
 
 from __future__ import annotations
@@ -53,35 +53,33 @@ def read_rows(path: Path) -> list[dict[str, str]]:
 
 
 def write_table(rows: list[dict[str, str]], path: Path, title: str) -> None:
-    """Markdown: one line per structure x price, one column per seed, worst relative error."""
+    """Markdown: one line per structure, one column per price x seed (prices in the order they
+    were first run, seeds ascending), worst relative error; the README's layout."""
+    prices = list(dict.fromkeys((float(r["demand"]), float(r["cost"])) for r in rows))
     seeds = sorted({int(r["seed"]) for r in rows})
-    cells: dict[tuple[str, str, str], dict[int, float]] = {}
-    steps: dict[str, str] = {}
+    columns = [(a, c, s) for a, c in prices for s in seeds]
+    cells: dict[str, dict[tuple[float, float, int], float]] = {}
     for r in rows:
-        cells.setdefault((r["structure"], r["demand"], r["cost"]), {})[int(r["seed"])] = float(
-            r["worst_rel_err"]
-        )
-        steps[r["structure"]] = r["total_steps"]
+        key = (float(r["demand"]), float(r["cost"]), int(r["seed"]))
+        cells.setdefault(r["structure"], {})[key] = float(r["worst_rel_err"])
     lines = [
         f"# {title}",
         "",
         "Worst relative error over the firms, `max_k |q_k - q*_k| / q*_k`, of the greedy "
         "quantities against the closed form (SPEC 5.1). Bold: above 5%. `-`: not run.",
         "",
-        "| structure | steps | A, c | " + " | ".join(f"seed {s}" for s in seeds) + " |",
-        "|---|---|---|" + "---|" * len(seeds),
+        "| structure | firms | " + " | ".join(f"{a:g}, {c:g}: s{s}" for a, c, s in columns) + " |",
+        "|---|---|" + "---|" * len(columns),
     ]
-    for (structure, demand, cost), by_seed in cells.items():
+    for structure, by_case in cells.items():
         values = []
-        for s in seeds:
-            err = by_seed.get(s)
+        for column in columns:
+            err = by_case.get(column)
             values.append(
                 "-" if err is None else (f"**{err:.1%}**" if err > 0.05 else f"{err:.1%}")
             )
-        a, c = float(demand), float(cost)
-        lines.append(
-            f"| [{structure}] | {steps[structure]} | {a:g}, {c:g} | " + " | ".join(values) + " |"
-        )
+        firms = len(structure.split(","))
+        lines.append(f"| [{structure}] | {firms} | " + " | ".join(values) + " |")
     passed = sum(float(r["worst_rel_err"]) <= 0.05 for r in rows)
     lines += ["", f"{passed} of {len(rows)} cells within 5%."]
     path.write_text("\n".join(lines) + "\n")
@@ -90,7 +88,7 @@ def write_table(rows: list[dict[str, str]], path: Path, title: str) -> None:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("out", type=Path)
-    parser.add_argument("--structures", nargs="+", required=True, help="e.g. 0,1 0,1,1")
+    parser.add_argument("--structures", nargs="*", default=[], help="e.g. 0,1 0,1,1")
     parser.add_argument("--prices", nargs="+", default=["120,12"], help="A,c pairs")
     parser.add_argument("--seeds", nargs="+", type=int, default=[0])
     parser.add_argument("--extra", nargs="*", default=[], help="more Hydra overrides")
@@ -103,6 +101,9 @@ def main() -> None:
     args.out.mkdir(parents=True, exist_ok=True)
     csv_path = args.out / "cases.csv"
     rows = read_rows(csv_path)
+    if not args.structures:  # no cases: rewrite the table from cases.csv
+        write_table(rows, args.out / "table.md", args.title)
+        sys.exit(0)
     done = {case_key(r) for r in rows}
     for seed in args.seeds:  # seed-major: a full pass over the cases before the next seed
         for price in args.prices:
