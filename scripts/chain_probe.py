@@ -39,6 +39,7 @@ from __future__ import annotations
 import argparse
 
 import torch
+from market_probe import refined_argmax  # scripts/ is on sys.path when run as a script
 
 from smarl.nets import Actor, CriticEnsemble, mlp
 
@@ -163,9 +164,7 @@ def firm2_best_response(bottom: torch.nn.Module | None, above: torch.Tensor) -> 
     with torch.no_grad():
         a3 = chain_response(joint) if bottom is None else bottom(with_obs(joint))
         r = rewards(torch.cat([joint, a3], 1))[:, 2]
-    k = min(max(int(r.argmax()), 1), len(grid) - 2)
-    y0, y1, y2 = (float(r[k + d]) for d in (-1, 0, 1))
-    return float(grid[k]) + 0.5 * (y0 - y2) / (y0 - 2 * y1 + y2) * float(grid[1] - grid[0])
+    return refined_argmax(grid.squeeze(1), r)
 
 
 def through_bottom(bottom: torch.nn.Module, delta: float = 0.15) -> str:

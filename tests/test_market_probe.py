@@ -78,3 +78,11 @@ def test_best_response_sees_a_biased_follower() -> None:
     assert found["0"]["q(policy,br)"][1] == pytest.approx((108 - 2 * 2.0) / 2, rel=1e-3)
     policy_q, br_q = found["1"]["q(policy,br)"]
     assert policy_q - br_q == pytest.approx(2.0, abs=1e-2)
+
+
+@pytest.mark.parametrize("peak", [-0.73141, 0.0123, 0.51234])
+def test_refined_argmax_is_exact_on_a_parabola_between_grid_points(peak: float) -> None:
+    grid = torch.linspace(-1.0, 1.0, 41, dtype=torch.float64)  # spacing 0.05: peaks in between
+    values = 3.0 - 2.0 * (grid - peak) ** 2
+    assert market_probe.refined_argmax(grid, values) == pytest.approx(peak, abs=1e-9)
+    assert abs(float(grid[values.argmax()]) - peak) > 1e-3  # the refinement is doing the work
