@@ -114,7 +114,7 @@ def fit(net: torch.nn.Module, loss_fn, args: argparse.Namespace) -> None:
 
 
 def probe_actor(args: argparse.Namespace) -> str:
-    actor = Actor(4, 1, [64, 64], args.activation)
+    actor = Actor(4, 1, args.actor_hidden, args.activation)
 
     def loss(actions: torch.Tensor) -> torch.Tensor:
         leaders = actions[:, :3]
@@ -131,11 +131,11 @@ def probe_actor(args: argparse.Namespace) -> str:
     return (
         f"a={action.item():.4f} (quantity {100 * quantity:+.1f}%)  "
         f"slopes {[round(s, 4) for s in slopes[0].tolist()]} (shallower by {shallow})"
-    )
+    ) + through_bottom(actor)
 
 
 def probe_critic(args: argparse.Namespace) -> str:
-    critic = mlp(5, [64, 64], 4, args.activation)
+    critic = mlp(5, args.critic_hidden, 4, args.activation)
     fit(critic, lambda a: (critic(with_obs(a)) - rewards(a)).pow(2).mean(), args)
     centre = EQUILIBRIUM.unsqueeze(0).requires_grad_(True)
     q = critic(with_obs(centre))[0]
@@ -145,7 +145,27 @@ def probe_critic(args: argparse.Namespace) -> str:
     return (
         f"leader's total derivative {total:+.4f} (an action error of {total / 0.5:+.4f}: "
         f"its curvature is -0.5)  bottom's own dQ/da {bottom[0, 3].item():+.4f}"
-    )
+    ) + through_bottom(CriticResponse(critic, head=3))
+
+
+class CriticResponse(torch.nn.Module):
+    """The response a perfect actor would learn from ``critic``'s head ``head``: the argmax of
+    that head over the firm's own action (a grid of 1001 on [-1, 0] and a parabola), given the
+    actions above it, ``with_obs(above)`` ``[B, 1 + head] -> [B, 1]``. It separates the
+    critic's share of a learned response's error (level, slope, curvature) from the actor's."""
+
+    def __init__(self, critic: torch.nn.Module, head: int) -> None:
+        super().__init__()
+        self.critic, self.head = critic, head
+        self.grid = torch.linspace(-1.0, 0.0, 1001)
+
+    def forward(self, obs_above: torch.Tensor) -> torch.Tensor:
+        rows, size = obs_above.shape[0], len(self.grid)
+        joint = torch.cat(
+            [obs_above.repeat_interleave(size, 0), self.grid.repeat(rows).unsqueeze(1)], 1
+        )
+        values = self.critic(joint)[:, self.head].reshape(rows, size)
+        return refined_argmax(self.grid, values).unsqueeze(1)
 
 
 def chain_response(above: torch.Tensor) -> torch.Tensor:
@@ -164,7 +184,7 @@ def firm2_best_response(bottom: torch.nn.Module | None, above: torch.Tensor) -> 
     with torch.no_grad():
         a3 = chain_response(joint) if bottom is None else bottom(with_obs(joint))
         r = rewards(torch.cat([joint, a3], 1))[:, 2]
-    return refined_argmax(grid.squeeze(1), r)
+    return float(refined_argmax(grid.squeeze(1), r))
 
 
 def through_bottom(bottom: torch.nn.Module, delta: float = 0.15) -> str:
@@ -195,16 +215,18 @@ def probe_learner(args: argparse.Namespace) -> str:
     if args.buffer < 64:
         raise SystemExit("chain_probe.py learner: --buffer must be >= 64 replay rows, e.g. 4096")
     k = args.firm
-    actor = Actor(1 + k, 1, [64, 64], args.activation)
+    actor = Actor(1 + k, 1, args.actor_hidden, args.activation)
     heads = args.ensemble
-    critic_net = CriticEnsemble(heads, 5, [64, 64], args.critic_activation or args.activation)
+    activation = args.critic_activation or args.activation
+    critic_net = CriticEnsemble(heads, 5, args.critic_hidden, activation)
+    gain = args.target_gain  # the critics regress on gain * reward; `critic` undoes it
 
     def critic(joint: torch.Tensor) -> torch.Tensor:  # [B, 5] -> [B, heads]
-        return critic_net(joint.expand(heads, -1, -1)).T
+        return critic_net(joint.expand(heads, -1, -1)).T / gain
 
     # a witness: one more critic trained on the same batches that the actor never follows;
     # where it is right and the actor's critic is not, the actor selects its critic's errors
-    witness = CriticEnsemble(1, 5, [64, 64], args.critic_activation or args.activation)
+    witness = CriticEnsemble(1, 5, args.critic_hidden, activation)
     opt_witness = torch.optim.Adam(witness.parameters(), lr=args.lr)
 
     lrs = {"actor": args.actor_lr or args.lr, "critic": args.lr}
@@ -231,8 +253,8 @@ def probe_learner(args: argparse.Namespace) -> str:
         return joint
 
     def fit_critics(batch: torch.Tensor) -> None:
-        target = rewards(batch)[:, k]
-        regress_step(critic_net, opt_critic, critic(with_obs(batch)).T, target)
+        target = gain * rewards(batch)[:, k]
+        regress_step(critic_net, opt_critic, gain * critic(with_obs(batch)).T, target)
         regress_step(witness, opt_witness, witness(with_obs(batch).unsqueeze(0)), target)
 
     pool = explore(args.buffer)
@@ -264,7 +286,7 @@ def probe_learner(args: argparse.Namespace) -> str:
         return grad.item()
 
     by_critic = total_derivative(lambda j: critic(with_obs(j)).mean())
-    by_witness = total_derivative(lambda j: witness(with_obs(j).unsqueeze(0)).sum())
+    by_witness = total_derivative(lambda j: witness(with_obs(j).unsqueeze(0)).sum() / gain)
     by_reward = total_derivative(lambda j: rewards(j)[0, k])
     quantity = (action - EQUILIBRIUM[k].item()) / (EQUILIBRIUM[k].item() + 1)
     return (
@@ -279,6 +301,15 @@ def main() -> None:
     parser.add_argument("probe", choices=["actor", "critic", "learner"])
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2, 3])
     parser.add_argument("--activation", default="elu", help="algo.model.activation")
+    parser.add_argument(
+        "--actor-hidden", type=int, nargs="+", default=[64, 64], help="algo.model.actor_hidden"
+    )
+    parser.add_argument(
+        "--critic-hidden", type=int, nargs="+", default=[64, 64], help="algo.model.critic_hidden"
+    )
+    parser.add_argument(
+        "--target-gain", type=float, default=1.0, help="learner: critics fit gain * reward"
+    )
     parser.add_argument("--reg", type=float, default=1e-3, help="algo.actor_preact_reg")
     parser.add_argument(
         "--free", type=float, default=0.0, help="penalty only beyond |pre| > free (a trial)"

@@ -54,15 +54,19 @@ def linearised(h: Hierarchy, act: ActFn, greedy: list[torch.Tensor]) -> ActFn:
     )
 
 
-def refined_argmax(grid: torch.Tensor, values: torch.Tensor) -> float:
-    """The maximiser of ``values`` over the evenly spaced ``grid`` ``[G]``, refined by the
-    vertex of the parabola through the best grid point and its two neighbours (exact for a
-    quadratic, which every firm's profit is in its own quantity)."""
-    k = min(max(int(values.argmax()), 1), len(grid) - 2)
-    y0, y1, y2 = (float(values[k + d]) for d in (-1, 0, 1))
+def refined_argmax(grid: torch.Tensor, values: torch.Tensor) -> torch.Tensor:
+    """The maximiser of ``values`` ``[..., G]`` over the evenly spaced ``grid`` ``[G]`` (along
+    the last dimension), refined by the vertex of the parabola through the best grid point and
+    its two neighbours (exact for a quadratic, which every firm's profit is in its own
+    quantity): ``[...]``."""
+    best = values.argmax(-1, keepdim=True)
+    k = best.clamp(1, len(grid) - 2)
+    y0, y1, y2 = (values.gather(-1, k + d).squeeze(-1) for d in (-1, 0, 1))
     bend = y0 - 2 * y1 + y2
-    shift = 0.5 * (y0 - y2) / bend if bend != 0 else 0.0
-    return float(grid[k]) + shift * float(grid[1] - grid[0])
+    # a maximum at one of the grid's ends, or no downward bend: the grid point itself
+    interior = (best.squeeze(-1) == k.squeeze(-1)) & (bend < 0)
+    shift = torch.where(interior, 0.5 * (y0 - y2) / torch.where(interior, bend, -1.0), 0.0)
+    return grid[best.squeeze(-1)] + shift * (grid[1] - grid[0])
 
 
 def best_response(
@@ -81,7 +85,7 @@ def best_response(
         given.update({p: base[p].expand(rows, 1) for p in h.peers[i]})
         given[i] = grid
         r = reward(h.cascade(act, [torch.ones(rows, 1)] * n, given))[:, i]
-    return float(base[i]), refined_argmax(grid.squeeze(1), r)
+    return float(base[i]), float(refined_argmax(grid.squeeze(1), r))
 
 
 def levels_at_best_response(

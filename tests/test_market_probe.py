@@ -6,6 +6,7 @@ closed-form slopes, and the level fixed point must be the closed form.
 """
 
 import importlib.util
+import sys
 from pathlib import Path
 
 import pytest
@@ -86,3 +87,37 @@ def test_refined_argmax_is_exact_on_a_parabola_between_grid_points(peak: float) 
     values = 3.0 - 2.0 * (grid - peak) ** 2
     assert market_probe.refined_argmax(grid, values) == pytest.approx(peak, abs=1e-9)
     assert abs(float(grid[values.argmax()]) - peak) > 1e-3  # the refinement is doing the work
+
+
+def test_a_critic_response_on_the_exact_reward_is_the_exact_response() -> None:
+    """scripts/chain_probe.py: the argmax of a 'critic' that is the chain's exact reward is the
+    bottom firm's exact response, so firm 2's best response through it is the closed form."""
+    sys.path.insert(0, str(Path(__file__).parents[1] / "scripts"))  # chain_probe's own import
+    try:
+        chain_spec = importlib.util.spec_from_file_location(
+            "chain_probe", Path(__file__).parents[1] / "scripts" / "chain_probe.py"
+        )
+        chain_probe = importlib.util.module_from_spec(chain_spec)
+        chain_spec.loader.exec_module(chain_probe)
+    finally:
+        sys.path.pop(0)
+
+    class ExactReward(torch.nn.Module):
+        def forward(self, obs_joint: torch.Tensor) -> torch.Tensor:
+            return chain_probe.rewards(obs_joint[:, 1:])
+
+    bottom = chain_probe.CriticResponse(ExactReward(), head=3)
+    above = torch.tensor([[0.2, -0.6, -0.7], [0.0, -0.5, -0.75]])
+    exact = chain_probe.chain_response(above)
+    assert bottom(chain_probe.with_obs(above)) == pytest.approx(exact, abs=1e-4)
+    centre = chain_probe.EQUILIBRIUM[:2]
+    assert chain_probe.firm2_best_response(bottom, centre) == pytest.approx(-0.75, abs=1e-3)
+    shifted = chain_probe.firm2_best_response(bottom, centre + torch.tensor([0.1, 0.0]))
+    assert (shifted + 0.75) / 0.1 == pytest.approx(-0.5, abs=0.01)
+
+
+def test_refined_argmax_stays_on_the_grid_at_its_ends() -> None:
+    grid = torch.linspace(-1.0, 0.0, 101, dtype=torch.float64)
+    rising = 1e-3 * grid + 1e-9 * grid**2  # the maximum is the right end, nearly linear
+    assert float(market_probe.refined_argmax(grid, rising)) == 0.0
+    assert float(market_probe.refined_argmax(grid, -rising)) == -1.0
