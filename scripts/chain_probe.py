@@ -15,6 +15,9 @@ class and the pre-activation penalty do to a response before any critic error is
 drawn from that spread. Prints the error of the action-gradient SMARL differentiates at the
 equilibrium: the leader's total derivative ``dQ_0/da_0 + sum_k dQ_0/da_k da_k/da_0`` (the
 responses' slopes -1/2, -1/4, -1/8) and the bottom firm's own ``dQ_3/da_3``; both are 0 exactly.
+Then the response a perfect actor would learn from the bottom firm's head (its argmax over the
+own action) and firm 2's best response through it: the critic's share of a learned response's
+error, with no actor in the loop. ``actor`` prints the same for the learned actor: its share.
 
 ``learner``: one firm's actor *and* its critic (``--ensemble`` heads, the actor follows their
 mean; the bottom firm, or with ``--firm 2`` or ``1`` a middle firm whose followers respond
@@ -27,11 +30,12 @@ critic's own ``dQ/da``, a witness critic's (trained on the same batches, never f
 actor) and the true one.
 
     python scripts/chain_probe.py actor --seeds 0 1 2 3 [--free 2.0] [--activation silu]
-    python scripts/chain_probe.py critic --seeds 0 1 2 3 [--activation silu]
+    python scripts/chain_probe.py critic --seeds 0 1 2 3 [--activation silu] \
+        [--critic-hidden 256 256]
     python scripts/chain_probe.py learner --seeds 0 1 --buffer 4096 --critic-activation silu \
         [--firm 2] [--reg 0] [--critic-updates 4] [--free 2] [--ensemble 4] [--floor 0.2]
 
-docs/market-hierarchies.md sections 9 and 10 have the figures.
+docs/market-hierarchies.md sections 9-12 have the figures.
 """
 
 from __future__ import annotations
@@ -219,10 +223,9 @@ def probe_learner(args: argparse.Namespace) -> str:
     heads = args.ensemble
     activation = args.critic_activation or args.activation
     critic_net = CriticEnsemble(heads, 5, args.critic_hidden, activation)
-    gain = args.target_gain  # the critics regress on gain * reward; `critic` undoes it
 
     def critic(joint: torch.Tensor) -> torch.Tensor:  # [B, 5] -> [B, heads]
-        return critic_net(joint.expand(heads, -1, -1)).T / gain
+        return critic_net(joint.expand(heads, -1, -1)).T
 
     # a witness: one more critic trained on the same batches that the actor never follows;
     # where it is right and the actor's critic is not, the actor selects its critic's errors
@@ -253,8 +256,8 @@ def probe_learner(args: argparse.Namespace) -> str:
         return joint
 
     def fit_critics(batch: torch.Tensor) -> None:
-        target = gain * rewards(batch)[:, k]
-        regress_step(critic_net, opt_critic, gain * critic(with_obs(batch)).T, target)
+        target = rewards(batch)[:, k]
+        regress_step(critic_net, opt_critic, critic(with_obs(batch)).T, target)
         regress_step(witness, opt_witness, witness(with_obs(batch).unsqueeze(0)), target)
 
     pool = explore(args.buffer)
@@ -286,7 +289,7 @@ def probe_learner(args: argparse.Namespace) -> str:
         return grad.item()
 
     by_critic = total_derivative(lambda j: critic(with_obs(j)).mean())
-    by_witness = total_derivative(lambda j: witness(with_obs(j).unsqueeze(0)).sum() / gain)
+    by_witness = total_derivative(lambda j: witness(with_obs(j).unsqueeze(0)).sum())
     by_reward = total_derivative(lambda j: rewards(j)[0, k])
     quantity = (action - EQUILIBRIUM[k].item()) / (EQUILIBRIUM[k].item() + 1)
     return (
@@ -306,9 +309,6 @@ def main() -> None:
     )
     parser.add_argument(
         "--critic-hidden", type=int, nargs="+", default=[64, 64], help="algo.model.critic_hidden"
-    )
-    parser.add_argument(
-        "--target-gain", type=float, default=1.0, help="learner: critics fit gain * reward"
     )
     parser.add_argument("--reg", type=float, default=1e-3, help="algo.actor_preact_reg")
     parser.add_argument(
