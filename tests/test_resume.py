@@ -17,6 +17,7 @@ import pytest
 
 from smarl.checkpoint import CheckpointError, list_checkpoints
 from smarl.cli import resume_argv
+from smarl.config import ConfigError
 from smarl.plot import read_scalars
 from smarl.runner import VOLATILE_SUMMARY_KEYS, train
 
@@ -170,6 +171,17 @@ def test_resume_refuses_a_checkpoint_of_another_config(compose, tmp_path):
     train(compose(overrides), tmp_path)
     with pytest.raises(CheckpointError, match="different config.*seed"):
         train(compose([*overrides, "seed=5"]), tmp_path, resume=True)
+
+
+def test_a_second_fresh_run_in_the_same_folder_is_refused(compose, tmp_path):
+    """Two fresh runs in one folder (launched in the same clock tick, or a folder reused)
+    would overwrite each other's checkpoints and logs: the second is refused in one line,
+    resuming the first is not."""
+    overrides = [*MARKET, "total_steps=640", "warmup_steps=64", "checkpoint_interval=0"]
+    first = train(compose(overrides), tmp_path)
+    with pytest.raises(ConfigError, match="already holds a run.*resume="):
+        train(compose(overrides), tmp_path)
+    assert stable(train(compose(overrides), tmp_path, resume=True)) == stable(first)
 
 
 def test_resume_command_line(tmp_path):

@@ -275,6 +275,23 @@ def hyperparameters(cfg: DictConfig) -> dict[str, Any]:
     return flat
 
 
+RUN_CLAIM = "run.claim"
+
+
+def claim_run_dir(run_dir: Path) -> None:
+    """Mark ``run_dir`` as this fresh run's own (an exclusive create), so that a second fresh
+    run started in the same folder (two launches within the same clock tick, or a reused
+    folder) fails at once instead of overwriting the first run's checkpoints and logs."""
+    try:
+        with open(run_dir / RUN_CLAIM, "x") as claim:
+            claim.write(f"pid {os.getpid()}\n")
+    except FileExistsError:
+        raise ConfigError(
+            f"{run_dir} already holds a run ({RUN_CLAIM} exists): start the new run in "
+            f"another folder, or continue that one with smarl-run resume={run_dir}"
+        ) from None
+
+
 class Runner:
     """Trains one algorithm on one env as configured by ``cfg``, writing into ``run_dir``.
 
@@ -287,6 +304,8 @@ class Runner:
         self.cfg = cfg
         self.run_dir = Path(run_dir)
         self.run_dir.mkdir(parents=True, exist_ok=True)
+        if not resume:
+            claim_run_dir(self.run_dir)
         if cfg.torch_threads > 0:
             torch.set_num_threads(int(cfg.torch_threads))
         seed_everything(int(cfg.seed))

@@ -29,10 +29,12 @@ torch_threads: 1         # small nets and batched envs are fastest on one thread
 resume: null              # smarl-run resume=<run folder>: continue that run in place (README "Resume")
 
 hydra:
+  # microseconds in the folder names: runs launched together in one second get folders of
+  # their own (a fresh run also refuses a folder that holds one: runner.claim_run_dir)
   run:
-    dir: outputs/runs/${now:%Y-%m-%d_%H-%M-%S}_${algo.name}_${env.name}_s${seed}
+    dir: outputs/runs/${now:%Y-%m-%d_%H-%M-%S-%f}_${algo.name}_${env.name}_s${seed}
   sweep:
-    dir: outputs/multirun/${now:%Y-%m-%d_%H-%M-%S}
+    dir: outputs/multirun/${now:%Y-%m-%d_%H-%M-%S-%f}
     subdir: ${hydra.job.num}_${hydra.job.override_dirname}
   job:
     chdir: false
