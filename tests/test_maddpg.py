@@ -241,3 +241,16 @@ def test_critic_activation_overrides_the_actors_for_the_critics_only():
     assert activations_in(split.critic) == activations_in(split.target_critic) == {torch.nn.SiLU}
     same = make_algo("maddpg", spec, model={"activation": "tanh"})  # null: the actors' one
     assert activations_in(same.critic) == {torch.nn.Tanh}
+
+
+def test_a_batch_that_never_bootstraps_has_the_reward_as_target():
+    """One-step episodes (the market) skip the target networks: ``y = r``, as the formula says."""
+    spec = make_spec([0, 0], obs_dims=[2, 3], act_dims=[1, 2])
+    algo = linear_maddpg(spec, gamma=0.9)
+    batch = random_batch(spec, size=5)
+    mixed = replace(batch, done=torch.tensor([[1.0, 1.0]] * 4 + [[1.0, 0.0]]))
+    y_mixed = algo.critic_target(mixed)  # one row bootstraps: the full formula
+    torch.testing.assert_close(y_mixed[:4], mixed.reward[:4], rtol=0, atol=0)
+    assert not torch.equal(y_mixed[4], mixed.reward[4])
+    ended = replace(batch, done=torch.ones_like(batch.done))
+    torch.testing.assert_close(algo.critic_target(ended), ended.reward, rtol=0, atol=0)

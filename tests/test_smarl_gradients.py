@@ -144,3 +144,15 @@ def test_two_agents_on_every_level():
         expected = grad_of(algo, batch, i, live_in_own_slot=True)
         for g, e in zip(grads[i], expected, strict=True):
             torch.testing.assert_close(g, e)
+
+
+def test_a_frozen_follower_passes_gradients_to_its_input_only():
+    """``Actor.frozen`` (the response cascade's follower) is ``forward`` with constant weights."""
+    actor = build(1.0, "alpha", "none")[0].actors[3]
+    layer = actor.net[0]
+    x = torch.randn(7, layer.in_features, dtype=layer.weight.dtype, requires_grad=True)
+    frozen = actor.frozen(x)
+    torch.testing.assert_close(frozen, actor(x), rtol=0, atol=0)
+    frozen.sum().backward()
+    assert x.grad is not None and x.grad.abs().sum() > 0
+    assert all(p.grad is None for p in actor.parameters())

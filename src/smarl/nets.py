@@ -13,6 +13,7 @@ from collections.abc import Sequence
 
 import torch
 from torch import Tensor, nn
+from torch.nn import functional as F
 
 ACTIVATIONS: dict[str, type[nn.Module]] = {
     "relu": nn.ReLU,  # the thesis's choice (SPEC 6)
@@ -70,6 +71,20 @@ class Actor(nn.Module):
 
     def forward(self, x: Tensor) -> Tensor:
         return torch.tanh(self.net(x))
+
+    def frozen(self, x: Tensor) -> Tensor:
+        """The same policy with its parameters held constant: gradients reach ``x`` only.
+
+        What SMARL's response cascade needs of a follower; the same arithmetic as
+        :meth:`forward` (``F.linear`` is what ``nn.Linear`` calls) at a fraction of the cost of
+        ``torch.func.functional_call`` with detached parameters.
+        """
+        for layer in self.net:
+            if isinstance(layer, nn.Linear):
+                x = F.linear(x, layer.weight.detach(), layer.bias.detach())
+            else:
+                x = layer(x)
+        return torch.tanh(x)
 
 
 class EnsembleLinear(nn.Module):

@@ -77,6 +77,9 @@ class MADDPG(Algorithm):
             )
             for i in range(self.n)
         ).to(self.device)
+        # each actor's parameters, listed once: the update's gradient plumbing walks them
+        # every step (load_state_dict copies into these tensors, so the lists stay valid)
+        self.actor_params = [list(actor.parameters()) for actor in self.actors]
         critic_in = sum(spec.obs_dims) + sum(spec.act_dims)
         self.heads = 2 if cfg.critic.twin else 1  # critics per role; member h * N + i
         critic_activation = cfg.model.critic_activation or cfg.model.activation
@@ -115,9 +118,7 @@ class MADDPG(Algorithm):
 
     def actor_param_groups(self) -> list[dict[str, Any]]:
         """One optimiser parameter group per actor, each with its learning rate."""
-        return [
-            {"params": list(actor.parameters()), "lr": self.cfg.actor_lr} for actor in self.actors
-        ]
+        return [{"params": params, "lr": self.cfg.actor_lr} for params in self.actor_params]
 
     def make_exploration(self) -> Exploration:
         """``algo.exploration`` (a registered strategy, :mod:`smarl.exploration`)."""
@@ -318,6 +319,11 @@ class MADDPG(Algorithm):
         role ``i``'s bootstrap is ``Q'_j`` of its agent's new role ``j``, the value of where
         that agent actually stands. Checked by hand in tests/test_highway_training.py.
         """
+        not_done = 1.0 - batch.done  # [B, N]: per role, e.g. only the vehicle that crashed
+        if not bool(not_done.any()):
+            # no row bootstraps (one-step episodes: the market): y = r exactly, and the target
+            # networks' pass, a third of a critic update, is skipped
+            return batch.reward
         next_obs = self.normalise_obs(reorder_to_next_roles(batch.next_obs, batch.next_role))
         next_actions = self.target_actions(next_obs)
         joint = self.joint_actions([next_actions] * self.n)
@@ -328,7 +334,6 @@ class MADDPG(Algorithm):
             q_next = q_next.clamp(*self.bootstrap_bounds)
         if batch.next_role is not None:
             q_next = q_next.gather(1, batch.next_role)
-        not_done = 1.0 - batch.done  # [B, N]: per role, e.g. only the vehicle that crashed
         # gamma, or gamma^m for n-step rows (smarl.nstep: r is then an m-step reward sum)
         discount = self.cfg.gamma if batch.discount is None else batch.discount[:, None]
         return batch.reward + discount * not_done * q_next
@@ -376,7 +381,7 @@ class MADDPG(Algorithm):
         Valid as per-actor gradients only where ``loss[i]`` depends on no other actor's
         parameters (callers arrange that with ``stop_grad`` / detached parameters).
         """
-        params = [list(actor.parameters()) for actor in self.actors]
+        params = self.actor_params
         flat = torch.autograd.grad(
             loss.sum(),
             [p for ps in params for p in ps],
@@ -392,11 +397,11 @@ class MADDPG(Algorithm):
 
     def apply_actor_grads(self, grads: list[list[Tensor]]) -> None:
         """Set the actors' gradients, clip each actor's separately, take an optimiser step."""
-        for actor, actor_grads in zip(self.actors, grads, strict=True):
-            for p, g in zip(actor.parameters(), actor_grads, strict=True):
+        for params, actor_grads in zip(self.actor_params, grads, strict=True):
+            for p, g in zip(params, actor_grads, strict=True):
                 p.grad = g
             if self.cfg.grad_clip > 0:
-                nn.utils.clip_grad_norm_(actor.parameters(), self.cfg.grad_clip)
+                nn.utils.clip_grad_norm_(params, self.cfg.grad_clip, foreach=True)
         self.actor_opt.step()
 
     # ------------------------------------------------------------------ checkpoints

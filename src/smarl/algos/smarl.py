@@ -26,7 +26,6 @@ from typing import Any
 
 import torch
 from torch import Tensor
-from torch.func import functional_call
 
 from smarl.algos.base import TrainContext
 from smarl.algos.maddpg import MADDPG
@@ -128,12 +127,7 @@ class SMARL(MADDPG):
         followers = set(self.hierarchy.followers[leader])
         given = {k: a for k, a in enumerate(batch.act) if k not in followers}
         given[leader] = action
-        frozen = [{k: p.detach() for k, p in actor.named_parameters()} for actor in self.actors]
-
-        def follower_policy(j: int, x: Tensor) -> Tensor:
-            return functional_call(self.actors[j], frozen[j], (x,))
-
-        actions = self.hierarchy.cascade(follower_policy, batch.obs, given)
+        actions = self.hierarchy.cascade(lambda j, x: self.actors[j].frozen(x), batch.obs, given)
         return {j: actions[j] for j in followers}
 
     def actor_gradients(self, batch: Batch) -> tuple[list[list[Tensor]], dict[str, Tensor]]:
