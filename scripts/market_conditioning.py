@@ -21,7 +21,7 @@ follower level (``kappa_slope``: with every ``eps_h`` of the worst sign), and pe
 error (``kappa_level``), by central finite differences; ``5% / kappa_slope`` is the slope
 accuracy the followers need for the issue's 5% target. With ``--results`` folders of
 ``scripts/market_matrix.py`` the measured worst errors (min / max over the cells there) are put
-beside them.
+beside them, with the rank correlation of ``kappa_slope`` and the worst cell per structure.
 """
 
 from __future__ import annotations
@@ -144,6 +144,19 @@ def measured(results: Sequence[Path]) -> dict[str, list[float]]:
     return found
 
 
+def rank_correlation(x: Sequence[float], y: Sequence[float]) -> float:
+    """Spearman's rank correlation: Pearson's on the ranks, tied values sharing their mean rank."""
+
+    def ranks(values: Sequence[float]) -> torch.Tensor:
+        v = torch.tensor(values, dtype=torch.float64)
+        below = (v[None, :] < v[:, None]).sum(dim=1)
+        equal = (v[None, :] == v[:, None]).sum(dim=1)
+        return below + (equal - 1) / 2
+
+    rx, ry = (r - r.mean() for r in (ranks(x), ranks(y)))
+    return float((rx * ry).sum() / (rx.norm() * ry.norm()))
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--structures", nargs="*", default=DEFAULT_STRUCTURES)
@@ -155,14 +168,23 @@ def main() -> None:
         "| slope accuracy for 5% | measured worst error (min-max, cells) |"
     )
     print("|---|---|---|---|---|---|")
+    pairs = []
     for structure in args.structures:
         sizes = level_sizes([int(x) for x in structure.split(",")])
         k = sensitivities(sizes)
         seen = errors.get(structure)
+        if seen:
+            pairs.append((k["kappa_slope"], max(seen)))
         cells = f"{100 * min(seen):.1f}-{100 * max(seen):.1f}% ({len(seen)})" if seen else "-"
         print(
             f"| [{structure}] | {sizes} | {k['kappa_slope']:.2f} | {k['kappa_level']:.2f} "
             f"| {100 * 0.05 / k['kappa_slope']:.2f}% | {cells} |"
+        )
+    if len(pairs) > 2:
+        rho = rank_correlation(*zip(*pairs, strict=True))
+        print(
+            f"\nSpearman rank correlation, kappa_slope vs worst error, {len(pairs)} structures: "
+            f"{rho:.2f}"
         )
 
 

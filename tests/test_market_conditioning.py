@@ -46,3 +46,10 @@ def test_duopoly_level_error_by_hand():
     expected = torch.tensor([(1 - d) / (2 - d), (1 + d) / (2 * (2 - d))], dtype=torch.float64)
     torch.testing.assert_close(q, expected)
     assert conditioning.sensitivities([1, 1])["kappa_level"] == pytest.approx(2.5, rel=1e-6)
+
+
+def test_rank_correlation_with_ties():
+    """Spearman's rho with mean ranks for ties: x ranks (1, 2.5, 2.5, 4) against y's (1..4)."""
+    rho = conditioning.rank_correlation([1.0, 2.0, 2.0, 3.0], [10.0, 20.0, 30.0, 40.0])
+    assert rho == pytest.approx(4.5 / (5.0**0.5 * 4.5**0.5))
+    assert conditioning.rank_correlation([3.0, 2.0, 1.0], [1.0, 2.0, 3.0]) == pytest.approx(-1.0)
