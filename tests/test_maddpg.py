@@ -121,25 +121,6 @@ def test_learning_rates_decay_linearly_to_lr_final():
         assert algo.critic_opt.param_groups[0]["lr"] == pytest.approx(2e-3 * factor)
 
 
-def test_the_preactivation_penalty_decays_linearly_to_its_final_factor():
-    """reg(t) = reg (1 - (1 - final) t / T), and the actor's gradient carries reg(t)."""
-    spec = make_spec([0, 0], obs_dims=[2, 2], act_dims=[1, 1])
-    torch.manual_seed(0)
-    decaying = linear_maddpg(spec, actor_preact_reg=0.5, actor_preact_reg_final=0.0)  # T = 1000
-    torch.manual_seed(0)
-    constant = linear_maddpg(spec, actor_preact_reg=0.25)
-    batch = random_batch(spec, size=6)
-    for steps, reg in ((0, 0.5), (500, 0.25), (1000, 0.0), (4000, 0.0)):
-        decaying.set_progress(steps)
-        assert decaying.preact_reg == pytest.approx(reg)
-    decaying.set_progress(500)  # halfway: the constant 0.25's gradient
-    for g, e in zip(decaying.actor_gradients(batch)[0], constant.actor_gradients(batch)[0]):
-        for a, b in zip(g, e, strict=True):
-            torch.testing.assert_close(a, b)
-    with pytest.raises(ConfigError, match="actor_preact_reg_final"):
-        linear_maddpg(spec, actor_preact_reg_final=1.5)
-
-
 def test_twin_critics_bootstrap_from_the_smaller_head():
     spec = make_spec([0, 0], obs_dims=[2, 3], act_dims=[1, 2])
     algo = linear_maddpg(spec, gamma=0.9, critic={"twin": True})

@@ -121,11 +121,6 @@ class AlgoConfig:
     # code: keeps policies out of tanh saturation, where the policy gradient vanishes and an
     # actor pushed to a bound (e.g. a firm at quantity 0) could not come back. 0 disables it.
     actor_preact_reg: float = 1e-3
-    # The penalty decays linearly to actor_preact_reg_final times its start over total_steps
-    # (1 = constant): it is needed while policies can be driven into saturation early on, and
-    # at the end its pull towards the box's middle biases every policy (docs/market-hierarchies
-    # .md section 12.1: +2% on a follower's quantity).
-    actor_preact_reg_final: float = 1.0
     # Per action dimension factor on the action noise (gaussian, ou) and on the critic's
     # target smoothing noise and its clip (e.g. [1.0, 0.1]: a tenth on the highway's steering).
     # null = 1 everywhere.

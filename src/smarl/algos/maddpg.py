@@ -109,7 +109,6 @@ class MADDPG(Algorithm):
             if cfg.obs_norm
             else None
         )
-        self.preact_reg = cfg.actor_preact_reg  # decayed by set_progress (actor_preact_reg_final)
         self.updates = 0
 
     # ------------------------------------------------------------------ construction hooks
@@ -163,11 +162,6 @@ class MADDPG(Algorithm):
             raise ConfigError(f"algo.grad_clip must be >= 0 (0 = off), got {cfg.grad_clip}")
         if not 0.0 < cfg.lr_final <= 1.0:
             raise ConfigError(f"algo.lr_final must be in (0, 1], got {cfg.lr_final}")
-        if cfg.actor_preact_reg < 0 or not 0.0 <= cfg.actor_preact_reg_final <= 1.0:
-            raise ConfigError(
-                f"algo.actor_preact_reg must be >= 0 and algo.actor_preact_reg_final in [0, 1], "
-                f"got {cfg.actor_preact_reg} and {cfg.actor_preact_reg_final}"
-            )
         critic = cfg.critic
         if critic.target_noise < 0 or critic.target_noise_clip < 0:
             raise ConfigError(
@@ -233,9 +227,6 @@ class MADDPG(Algorithm):
         groups = [*self.actor_opt.param_groups, *self.critic_opt.param_groups]
         for group, base_lr in zip(groups, self.base_lrs, strict=True):
             group["lr"] = base_lr * factor
-        # the pre-activation penalty's own linear decay (algo.actor_preact_reg_final)
-        reg_factor = 1.0 - (1.0 - self.cfg.actor_preact_reg_final) * progress
-        self.preact_reg = self.cfg.actor_preact_reg * reg_factor
 
     # ------------------------------------------------------------------ shared helpers
     def joint_actions(self, per_member: Sequence[Sequence[Tensor]]) -> Tensor:
@@ -375,7 +366,7 @@ class MADDPG(Algorithm):
         joint = self.adversarial_joint(self.critic, batch.obs, self.joint_actions(per_member))
         q = self.critic_values(self.critic, batch.obs, joint)  # M3DDPG eq. 2.9 if perturbed
         loss = -q.mean(dim=1)  # [N]; loss[i] depends on actor i only
-        regularised = loss + self.preact_reg * preact_penalty
+        regularised = loss + self.cfg.actor_preact_reg * preact_penalty
         return self.actor_grads(regularised), {"actor_loss": loss.detach()}
 
     # ------------------------------------------------------------------ gradient plumbing

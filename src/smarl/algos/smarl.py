@@ -147,7 +147,7 @@ class SMARL(MADDPG):
         loss_f = -self.critic_values(self.critic, batch.obs, self.joint_actions(follower)).mean(1)
         # the regulariser belongs to the primary term; a_i's graph is shared with loss_f
         grads_p = self.actor_grads(
-            loss_p + self.preact_reg * preact_penalty, retain_graph=True
+            loss_p + self.cfg.actor_preact_reg * preact_penalty, retain_graph=True
         )
         grads_f = self.actor_grads(loss_f)
 
