@@ -111,26 +111,27 @@ def sensitivities(sizes: Sequence[int], step: float = 1e-5) -> dict[str, float]:
     """``kappa_slope``, ``kappa_level``: d(worst relative error) per unit error, worst signs."""
     exact = exact_quantities(sizes)
     n_levels = len(sizes)
+    zeros = [0.0] * n_levels
 
     def rel(slope_err: list[float], level_err: list[float]) -> torch.Tensor:
         return learned_equilibrium(sizes, slope_err, level_err) / exact - 1.0
 
-    zeros = [0.0] * n_levels
-    jac_slope = torch.zeros(n_levels, n_levels, dtype=torch.float64)
-    jac_level = torch.zeros(n_levels, n_levels, dtype=torch.float64)
-    for lv in range(1, n_levels):  # the top level has no leader: no response slope
-        e = list(zeros)
-        e[lv], minus = step, list(zeros)
-        minus[lv] = -step
-        jac_slope[:, lv] = (rel(e, zeros) - rel(minus, zeros)) / (2 * step)
-    for lv in range(n_levels):
-        e, minus = list(zeros), list(zeros)
-        e[lv], minus[lv] = step, -step
-        jac_level[:, lv] = (rel(zeros, e) - rel(zeros, minus)) / (2 * step)
+    def kappa(of_slope: bool, levels: range) -> float:
+        """Central differences, one error at a time; the worst firm's sum of |derivatives|."""
+        def errors(e: list[float]) -> tuple[list[float], list[float]]:
+            return (e, zeros) if of_slope else (zeros, e)
+
+        columns = []
+        for lv in levels:
+            plus, minus = list(zeros), list(zeros)
+            plus[lv], minus[lv] = step, -step
+            columns.append((rel(*errors(plus)) - rel(*errors(minus))) / (2 * step))
+        return float(torch.stack(columns, dim=1).abs().sum(dim=1).max())
+
     return {
-        "kappa_slope": float(jac_slope.abs().sum(dim=1).max()),
-        "kappa_level": float(jac_level.abs().sum(dim=1).max()),
-        "worst_level_slope": int(jac_slope.abs().sum(dim=1).argmax()),
+        # the top level has no leader, so no response slope
+        "kappa_slope": kappa(True, range(1, n_levels)),
+        "kappa_level": kappa(False, range(n_levels)),
     }
 
 
