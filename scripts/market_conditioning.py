@@ -118,6 +118,7 @@ def sensitivities(sizes: Sequence[int], step: float = 1e-5) -> dict[str, float]:
 
     def kappa(of_slope: bool, levels: range) -> float:
         """Central differences, one error at a time; the worst firm's sum of |derivatives|."""
+
         def errors(e: list[float]) -> tuple[list[float], list[float]]:
             return (e, zeros) if of_slope else (zeros, e)
 
