@@ -117,3 +117,14 @@ def test_smarl_run_refuses_bad_markets_in_one_line(compose, tmp_path, capsys, ov
 def test_stackelberg_exact_step_rule(compose, overrides, steps):
     cfg = compose(["+experiment=stackelberg_exact", *overrides])
     assert cfg.total_steps == steps
+
+
+@pytest.mark.parametrize("schedule", ["static", "linear", "sigmoid"])
+def test_stackelberg_exact_takes_any_alpha_schedule(compose, schedule):
+    """The experiment's alpha = 1 is the static schedule's default, so swapping the schedule
+    composes (it used to fail on the experiment's ``schedule.alpha``)."""
+    cfg = compose(["+experiment=stackelberg_exact", f"schedule={schedule}"])
+    assert cfg.schedule.name == schedule
+    assert cfg.schedule.alpha_max == 1.0
+    if schedule == "static":
+        assert cfg.schedule.alpha == 1.0

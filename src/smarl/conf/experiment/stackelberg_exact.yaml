@@ -4,7 +4,7 @@
 # Measurements behind each setting: docs/market-hierarchies.md (issue 14).
 defaults:
   - override /algo: smarl
-  - override /schedule: static
+  - override /schedule: static   # alpha = 1 (conf/schedule/static.yaml): the exact gradient
   - override /algo/exploration: gaussian   # the room-scaled noise below, whatever the preset
 
 algo:
@@ -27,8 +27,6 @@ algo:
   exploration:
     std_final: 0.3
     room_floor: 0.1
-schedule:
-  alpha: 1.0
 
 # Recent data only (64 rollouts of 64 copies, ~1000 updates): a follower's actor update takes
 # its peers' actions from the buffer, and with a buffer holding the whole run it best-responds
