@@ -56,14 +56,6 @@ class SmarlConfig(AlgoConfig):
     # followers respond see followers near their best response, as the Stackelberg gradient
     # assumes (Fiez et al. 2020, "Implicit learning dynamics in Stackelberg games"); 1 = off.
     leader_lr_ratio: float = 1.0
-    # Response-curvature penalty on every follower's actor: coef * mean(c^2), c the second
-    # difference of mu_j along its leaders' actions, (mu(u + d) + mu(u - d) - 2 mu(u)) / delta^2,
-    # d = delta * random signs. A leader's exact gradient goes through its followers' Jacobians,
-    # and the firm above a follower best-responds to that follower's *curvature*: an
-    # uncompensated tanh near a bound steepens a middle firm's learned response by 60% in
-    # [0,1,2,2,2] (docs/market-hierarchies.md 14). 0 = off.
-    response_curvature_reg: float = 0.0
-    response_curvature_delta: float = 0.1
 
 
 def normalise(grad: list[Tensor], norm: FollowerNorm) -> list[Tensor]:
@@ -98,14 +90,6 @@ class SMARL(MADDPG):
         self.norm = FollowerNorm(cfg.follower_norm)
         super().__init__(cfg, ctx)
         self.schedule = ctx.schedule
-        if cfg.response_curvature_reg < 0 or cfg.response_curvature_delta <= 0:
-            raise ConfigError(
-                "algo.response_curvature_reg must be >= 0 and algo.response_curvature_delta > 0, "
-                f"got {cfg.response_curvature_reg} and {cfg.response_curvature_delta}"
-            )
-        # its own stream: turning the penalty on changes no other random draw
-        self.curvature_rng = torch.Generator(device=self.device)
-        self.curvature_rng.manual_seed(ctx.seed + 15485863)
 
     def make_hierarchy(self) -> Hierarchy:
         hierarchy = Hierarchy(self.spec.levels)
@@ -146,30 +130,6 @@ class SMARL(MADDPG):
         actions = self.hierarchy.cascade(lambda j, x: self.actors[j].frozen(x), batch.obs, given)
         return {j: actions[j] for j in followers}
 
-    def response_curvature(self, batch: Batch) -> Tensor:
-        """Per role, ``mean(c^2)`` with ``c`` the policy's second difference along its leaders'
-        actions (``algo.response_curvature_reg``); 0 for roles without leaders. ``[N]``."""
-        delta = float(self.cfg.response_curvature_delta)
-        out = []
-        for j in range(self.n):
-            x = self.hierarchy.policy_input(j, batch.obs[j], batch.act)
-            n_obs = batch.obs[j].shape[-1]
-            if x.shape[-1] == n_obs:  # no leaders
-                out.append(x.new_zeros(()))
-                continue
-            signs = torch.randint(
-                0,
-                2,
-                (x.shape[0], x.shape[-1] - n_obs),
-                generator=self.curvature_rng,
-                device=x.device,
-            )
-            step = torch.cat([torch.zeros_like(x[:, :n_obs]), delta * (2 * signs - 1)], dim=-1)
-            actor = self.actors[j]
-            second = (actor(x + step) + actor(x - step) - 2 * actor(x)) / delta**2
-            out.append(second.pow(2).mean())
-        return torch.stack(out)
-
     def actor_gradients(self, batch: Batch) -> tuple[list[list[Tensor]], dict[str, Tensor]]:
         live, preact_penalty = self.live_actions(batch)  # a_i = mu_i(o_i, a_L)
         responses = [self.response_cascade(batch, i, live[i]) for i in range(self.n)]
@@ -186,16 +146,9 @@ class SMARL(MADDPG):
         loss_p = -self.critic_values(self.critic, batch.obs, self.joint_actions(primary)).mean(1)
         loss_f = -self.critic_values(self.critic, batch.obs, self.joint_actions(follower)).mean(1)
         # the regulariser belongs to the primary term; a_i's graph is shared with loss_f
-        regularised = loss_p + self.cfg.actor_preact_reg * preact_penalty
-        if self.cfg.response_curvature_reg > 0:
-            import os  # TEMP experiment
-            decay = 1.0
-            if os.environ.get("SMARL_CURV_DECAY"):
-                decay = max(0.0, 1.0 - self.env_steps / (float(os.environ["SMARL_CURV_DECAY"]) * self.ctx.total_steps))
-            regularised = regularised + decay * self.cfg.response_curvature_reg * self.response_curvature(
-                batch
-            )
-        grads_p = self.actor_grads(regularised, retain_graph=True)
+        grads_p = self.actor_grads(
+            loss_p + self.cfg.actor_preact_reg * preact_penalty, retain_graph=True
+        )
         grads_f = self.actor_grads(loss_f)
 
         alpha = self.alpha
