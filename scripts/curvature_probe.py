@@ -1,0 +1,236 @@
+"""How a follower's *curvature* steers the firm above it (docs/market-hierarchies.md 14).
+
+A middle firm with ``n`` followers below it (``[0,1,2,...,2]``: one leader, one middle firm,
+``n`` bottom firms) best-responds to its leader through its followers' total response
+``B(U)``, ``U = x_L + x_m`` (quantity shares ``x = q / (A - c)``). Differentiating its
+first-order condition ``1 - x_L - 2 x_m - B - x_m B' = 0`` along ``x_L`` gives its response slope
+
+    s = -(1 + B' + x_m B'') / (2 + 2 B' + x_m B'')  =  -(1 + c) / (2 + c),
+    c = (n + 1) x_m B''   (with the exact B' = -n / (n + 1)),
+
+so linear followers (``B'' = 0``) give ``s = -1/2`` whatever their slope, and a curvature
+``B''`` steepens or flattens it. A tanh policy whose pre-activation is linear in its leaders'
+actions ("uncompensated") has ``x'' = tanh''(p) k^2 / 2`` at a share near 0, where tanh bends.
+
+    python scripts/curvature_probe.py slope     # c and s for uncompensated tanh followers
+    python scripts/curvature_probe.py actor --seeds 0 1 --reg 1e-3 0
+    python scripts/curvature_probe.py critic --seeds 0 1 2 3
+
+``actor``: one bottom firm's policy (SMARL's ELU actor) trained on the exact reward with its
+leaders' actions drawn from ``+experiment=stackelberg_exact``'s spread (0.3 at the leader,
+0.15 at the middle firm) and its peers at their exact responses; ``critic``: one SiLU critic
+regressed on exact rewards from that spread (the bottom firms' own actions at their responses
+plus the 0.1 noise floor) and the response a perfect actor would read from it (its argmax over
+the own action, near the data). Both print the response's share, slope and curvature along the
+middle firm's action at the leader's mean, and the middle slope ``s`` that curvature implies.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+from collections.abc import Callable
+
+import torch
+
+from smarl.nets import Actor, mlp
+
+X_LEADER, X_MIDDLE = 0.5, 0.25  # the closed form's shares of a leader and its middle firm
+SPREAD_LEADER, SPREAD_MIDDLE, SPREAD_FLOOR = 0.3, 0.15, 0.1  # action std, room-scaled
+
+
+def middle_slope(c: float) -> float:
+    """``s = -(1 + c) / (2 + c)``: the middle firm's response slope for a curvature ``c``."""
+    return -(1.0 + c) / (2.0 + c)
+
+
+def bottom_share(n: int, upstream):
+    """Each of ``n`` peer bottom firms' exact response share to the upstream share ``U``."""
+    return (1.0 - upstream) / (n + 1)
+
+
+Response = Callable[[torch.Tensor], torch.Tensor]  # upstream share -> one follower's share
+
+
+def tanh_follower(n: int, x_leader: float, x_middle: float) -> Response:
+    """A bottom firm's share as an uncompensated tanh policy, ``(tanh(p0 + k (U - U0)) + 1) / 2``,
+    with the value and slope of the exact response at ``U0 = x_leader + x_middle``."""
+    u0 = x_leader + x_middle
+    t0 = 2.0 * bottom_share(n, u0) - 1.0
+    p0 = math.atanh(t0)
+    k = -2.0 / ((n + 1) * (1.0 - t0 * t0))
+    return lambda u: (torch.tanh(p0 + k * (u - u0)) + 1.0) / 2.0
+
+
+def linear_follower(n: int) -> Response:
+    """The exact response, ``max((1 - U) / (n + 1), 0)``."""
+    return lambda u: bottom_share(n, u).clamp_min(0.0)
+
+
+def tanh_curvature(n: int, x_leader: float = X_LEADER, x_middle: float = X_MIDDLE) -> float:
+    """``c = (n + 1) x_m B''`` for ``n`` uncompensated tanh followers, in closed form."""
+    t0 = 2.0 * bottom_share(n, x_leader + x_middle) - 1.0
+    k = -2.0 / ((n + 1) * (1.0 - t0 * t0))
+    second = -t0 * (1.0 - t0 * t0) * k * k  # d^2/dU^2 of (tanh(p0 + k (U - U0)) + 1) / 2
+    return (n + 1) * x_middle * n * second
+
+
+def best_response_slope(
+    follower: Response, n: int, x_leader: float = X_LEADER, step: float = 0.075
+) -> float:
+    """The middle firm's best-response slope ``d x_m / d x_L``, by argmax of its exact profit
+    ``x_m (1 - x_L - x_m - n x_b(x_L + x_m))`` on a grid of 200001 shares, as a secant over
+    ``+-step`` (0.075 in share: ``market_probe.py``'s 0.15 in action)."""
+    grid = torch.linspace(0.0, 1.0, 200_001, dtype=torch.float64)
+
+    def best(x_l: float) -> float:
+        profit = grid * (1.0 - x_l - grid - n * follower(x_l + grid))
+        return float(grid[profit.argmax()])
+
+    return (best(x_leader + step) - best(x_leader - step)) / (2.0 * step)
+
+
+def slope_table() -> None:
+    print("n | bottom action | c | middle slope: formula, grid | linear followers: grid")
+    for n in (1, 2, 3, 4):
+        t0 = 2 * bottom_share(n, X_LEADER + X_MIDDLE) - 1
+        c = tanh_curvature(n)
+        grid = best_response_slope(tanh_follower(n, X_LEADER, X_MIDDLE), n)
+        linear = best_response_slope(linear_follower(n), n)
+        print(f"{n} | {t0:.3f} | {c:.2f} | {middle_slope(c):.3f}, {grid:.3f} | {linear:.3f}")
+
+
+# ------------------------------------------------------------------ smallest learned cases
+def leader_actions(batch: int, g: torch.Generator) -> tuple[torch.Tensor, torch.Tensor]:
+    a_leader = (2 * X_LEADER - 1 + SPREAD_LEADER * torch.randn(batch, 1, generator=g)).clamp(-1, 1)
+    a_middle = (2 * X_MIDDLE - 1 + SPREAD_MIDDLE * torch.randn(batch, 1, generator=g)).clamp(-1, 1)
+    return a_leader, a_middle
+
+
+def share_of(a: torch.Tensor) -> torch.Tensor:
+    return (a + 1) / 2
+
+
+def along_middle(response: Callable[[float], float], h: float = 0.05) -> tuple[float, float, float]:
+    """A response's share, slope and curvature along the middle firm's share at the means."""
+    v0, up, down = response(0.0), response(h), response(-h)
+    return v0, (up - down) / (2 * h), (up + down - 2 * v0) / h**2
+
+
+def report(label: str, n: int, share: float, slope: float, curvature: float) -> None:
+    c = (n + 1) * X_MIDDLE * n * curvature
+    exact = bottom_share(n, X_LEADER + X_MIDDLE)
+    print(
+        f"{label}: share {share:.4f} ({exact:.4f}), slope {slope:.3f} ({-1 / (n + 1):.3f}), "
+        f"curvature {curvature:.3f} "
+        f"(0; uncompensated tanh {tanh_curvature(n) / ((n + 1) * X_MIDDLE * n):.3f}) -> middle "
+        f"slope {middle_slope(c):.3f} (-0.5)"
+    )
+
+
+def train_actor(n: int, seed: int, reg: float, steps: int, batch: int = 256) -> Actor:
+    """One bottom firm's policy on ``-8 x_b (1 - X) + reg * mean(pre^2)``, peers exact."""
+    torch.manual_seed(seed)
+    g = torch.Generator().manual_seed(seed)
+    actor = Actor(3, 1, [64, 64], "elu")
+    opt = torch.optim.Adam(actor.parameters(), lr=1e-3)
+    decay = torch.optim.lr_scheduler.LambdaLR(opt, lambda k: 1 - 0.9 * k / steps)  # lr_final 0.1
+    for _ in range(steps):
+        a_leader, a_middle = leader_actions(batch, g)
+        pre = actor.net(torch.cat([torch.ones(batch, 1), a_leader, a_middle], 1))
+        upstream = share_of(a_leader) + share_of(a_middle)
+        own = share_of(torch.tanh(pre))
+        total = upstream + own + (n - 1) * bottom_share(n, upstream)
+        loss = -(8 * own * (1 - total)).mean() + reg * pre.pow(2).mean()
+        opt.zero_grad()
+        loss.backward()
+        torch.nn.utils.clip_grad_norm_(actor.parameters(), 0.5)
+        opt.step()
+        decay.step()
+    return actor
+
+
+def actor_response(actor: Actor) -> Callable[[float], float]:
+    def response(dx_middle: float) -> float:
+        inp = torch.tensor([[1.0, 2 * X_LEADER - 1, 2 * (X_MIDDLE + dx_middle) - 1]])
+        with torch.no_grad():
+            return float(share_of(actor(inp)))
+
+    return response
+
+
+def train_critic(n: int, seed: int, steps: int, batch: int = 256) -> torch.nn.Module:
+    """One bottom firm's critic ``Q(a_L, a_m, a_b, a_peers)`` regressed on exact rewards."""
+    torch.manual_seed(seed)
+    g = torch.Generator().manual_seed(seed)
+    critic = mlp(2 + n, [64, 64], 1, "silu")
+    opt = torch.optim.Adam(critic.parameters(), lr=1e-3)
+    decay = torch.optim.lr_scheduler.LambdaLR(opt, lambda k: 1 - 0.9 * k / steps)
+    for _ in range(steps):
+        a_leader, a_middle = leader_actions(batch, g)
+        respond = 2 * bottom_share(n, share_of(a_leader) + share_of(a_middle)) - 1
+        bottoms = (respond + SPREAD_FLOOR * torch.randn(batch, n, generator=g)).clamp(-1, 1)
+        actions = torch.cat([a_leader, a_middle, bottoms], 1)
+        x = share_of(actions)
+        reward = 8 * x[:, 2:3] * (1 - x.sum(1, keepdim=True))
+        loss = (critic(actions) - reward).pow(2).mean()
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+        decay.step()
+    return critic
+
+
+def critic_response(critic: torch.nn.Module, n: int) -> Callable[[float], float]:
+    """The argmax over the own action near the data (a in [-1, -0.6]), peers exact."""
+    grid = torch.linspace(-1.0, -0.6, 20_001).unsqueeze(1)
+
+    def response(dx_middle: float) -> float:
+        x_middle = X_MIDDLE + dx_middle
+        peers = 2 * bottom_share(n, X_LEADER + x_middle) - 1
+        rows = grid.shape[0]
+        inp = torch.cat(
+            [
+                torch.full((rows, 1), 2 * X_LEADER - 1),
+                torch.full((rows, 1), 2 * x_middle - 1),
+                grid,
+                torch.full((rows, n - 1), peers),
+            ],
+            1,
+        )
+        with torch.no_grad():
+            return float(share_of(grid[critic(inp).argmax()]))
+
+    return response
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="mode", required=True)
+    sub.add_parser("slope")
+    for mode in ("actor", "critic"):
+        p = sub.add_parser(mode)
+        p.add_argument("--seeds", type=int, nargs="+", default=[0, 1])
+        p.add_argument("--n", type=int, default=3, help="bottom firms ([0,1,2,2,2]: 3)")
+        p.add_argument("--steps", type=int, default=6000)
+        if mode == "actor":
+            p.add_argument("--reg", type=float, nargs="+", default=[1e-3, 0.0])
+    args = parser.parse_args()
+    if args.mode == "slope":
+        slope_table()
+        return
+    for seed in args.seeds:
+        if args.mode == "actor":
+            for reg in args.reg:
+                actor = train_actor(args.n, seed, reg, args.steps)
+                report(
+                    f"actor reg {reg:g} seed {seed}", args.n, *along_middle(actor_response(actor))
+                )
+        else:
+            critic = train_critic(args.n, seed, args.steps)
+            response = critic_response(critic, args.n)
+            report(f"critic seed {seed}", args.n, *along_middle(response))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,52 @@
+"""scripts/curvature_probe.py: a follower's curvature and the middle firm's response slope."""
+
+import importlib.util
+from pathlib import Path
+
+import pytest
+import torch
+
+_spec = importlib.util.spec_from_file_location(
+    "curvature_probe", Path(__file__).parents[1] / "scripts" / "curvature_probe.py"
+)
+probe = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(probe)
+
+
+@pytest.mark.parametrize("n", [1, 2, 3, 4])
+def test_linear_followers_give_the_closed_form_slope_whatever_their_number(n):
+    assert probe.middle_slope(0.0) == -0.5
+    assert probe.best_response_slope(probe.linear_follower(n), n) == pytest.approx(-0.5, abs=1e-4)
+
+
+@pytest.mark.parametrize("n", [1, 2, 3, 4])
+def test_the_curvature_formula_matches_the_grid_argmax(n):
+    """``s = -(1 + c) / (2 + c)`` against the middle firm's argmax through tanh followers."""
+    follower = probe.tanh_follower(n, probe.X_LEADER, probe.X_MIDDLE)
+    grid = probe.best_response_slope(follower, n)
+    assert grid == pytest.approx(probe.middle_slope(probe.tanh_curvature(n)), abs=5e-3)
+    assert grid < -0.6  # steeper than -1/2 by a fifth or more from n = 1 on
+
+
+def test_the_tanh_follower_has_the_exact_value_and_slope_at_the_point():
+    n, u0, h = 3, probe.X_LEADER + probe.X_MIDDLE, 1e-5
+    follower = probe.tanh_follower(n, probe.X_LEADER, probe.X_MIDDLE)
+    u = torch.tensor([u0 - h, u0, u0 + h], dtype=torch.float64)
+    down, mid, up = follower(u).tolist()
+    assert mid == pytest.approx(probe.bottom_share(n, u0), abs=1e-12)
+    assert (up - down) / (2 * h) == pytest.approx(-1 / (n + 1), rel=1e-6)
+    curvature = probe.tanh_curvature(n) / ((n + 1) * probe.X_MIDDLE * n)
+    assert (up + down - 2 * mid) / h**2 == pytest.approx(curvature, rel=1e-3)
+
+
+def test_an_actor_on_the_exact_reward_learns_to_straighten_tanh_and_the_penalty_stops_it():
+    """The smallest case (docs 14.2): one bottom firm's actor, exact reward."""
+    uncompensated = probe.tanh_curvature(3) / ((3 + 1) * probe.X_MIDDLE * 3)
+    curvature = {}
+    for reg in (0.0, 1e-3):
+        actor = probe.train_actor(3, seed=0, reg=reg, steps=4000)
+        share, slope, curvature[reg] = probe.along_middle(probe.actor_response(actor))
+        assert share == pytest.approx(1 / 16, rel=0.05)
+        assert slope == pytest.approx(-0.25, rel=0.05)
+    assert abs(curvature[0.0]) < 0.2 * uncompensated
+    assert curvature[1e-3] > curvature[0.0]
