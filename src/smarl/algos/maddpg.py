@@ -252,11 +252,7 @@ class MADDPG(Algorithm):
             self.actors[i].net(self.hierarchy.policy_input(i, batch.obs[i], batch.act))
             for i in range(self.n)
         ]
-        import os  # TRIAL: a penalty free inside |pre| < SMARL_PREACT_FREE
-
-        free = float(os.environ.get("SMARL_PREACT_FREE", "0"))
-        penalty = [(p.abs() - free).clamp_min(0).pow(2).mean() if free else p.pow(2).mean() for p in pre]
-        return [torch.tanh(p) for p in pre], torch.stack(penalty)
+        return [torch.tanh(p) for p in pre], torch.stack([p.pow(2).mean() for p in pre])
 
     def target_actions(self, next_obs: list[Tensor]) -> list[Tensor]:
         """Target policies' actions at ``x'``, level by level (SPEC 3.2; flat for MADDPG).
