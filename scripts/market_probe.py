@@ -138,6 +138,45 @@ def best_responses(
     return out
 
 
+def bottom_curvatures(
+    h: Hierarchy,
+    act: ActFn,
+    value: Callable[[list[torch.Tensor]], torch.Tensor],
+    greedy: list[torch.Tensor],
+    step: float = 0.1,
+) -> dict[str, tuple[float, ...]]:
+    """Per bottom-level firm ``j`` and leader ``l``: the second difference along ``a_l`` (+-step,
+    the other leaders at the greedy point, peers at their policies' response) of ``j``'s policy,
+    of the argmax of ``value`` (``[N, B]``: a critic, or the true reward) over ``j``'s own action
+    (4001 points within +-0.3 of the policy's action, refined), and of an uncompensated tanh
+    with the policy's slope, ``-2 t s^2 / (1 - t^2)``. Which of actor and critic bends a
+    response (docs/market-hierarchies.md 14.2)."""
+    out: dict[str, tuple[float, ...]] = {}
+    offsets = torch.linspace(-0.3, 0.3, 4001).unsqueeze(1)
+    for j in range(h.n):
+        if h.followers[j] or not h.leaders[j]:
+            continue
+        for lead in h.leaders[j]:
+            policy, argmax = [], []
+            for d in (-step, 0.0, step):
+                acts = [g.clone() for g in greedy]
+                acts[lead] = acts[lead] + d
+                with torch.no_grad():
+                    for k in (j, *h.peers[j]):
+                        acts[k] = act(k, h.policy_input(k, torch.ones(1, 1), acts))
+                    grid = (acts[j] + offsets).clamp(-1, 1)
+                    rows = [a.expand(grid.shape[0], 1) for a in acts]
+                    rows[j] = grid
+                    policy.append(float(acts[j]))
+                    argmax.append(float(refined_argmax(grid.squeeze(1), value(rows)[j])))
+            t, s = policy[1], (policy[2] - policy[0]) / (2 * step)
+            second = [(v[0] + v[2] - 2 * v[1]) / step**2 for v in (policy, argmax)]
+            out[f"{j}<-{lead}"] = tuple(
+                round(x, 3) for x in (*second, -2 * t * s * s / (1 - t * t))
+            )
+    return out
+
+
 def probe_checkpoint(state: dict[str, Any], delta: float = 0.15) -> dict[str, Any]:
     from smarl.buffer import ReplayBuffer
     from smarl.runner import make_algo, make_env
@@ -251,6 +290,14 @@ def probe_checkpoint(state: dict[str, Any], delta: float = 0.15) -> dict[str, An
             k += 1
         ratios.append(round(float(torch.stack(vals).mean()), 4))
     out["adam_step_ratio"] = ratios
+
+    def critic_value(acts: list[torch.Tensor]) -> torch.Tensor:
+        rows = [torch.ones(acts[0].shape[0], 1)] * n
+        return algo.critic_values(algo.critic, rows, torch.cat(acts, 1).expand(n, -1, -1))
+
+    out["curvature(policy,critic_argmax,uncompensated)"] = bottom_curvatures(
+        h, lambda j, x: algo.actors[j](x), critic_value, greedy
+    )
     out["best_response"] = best_responses(
         h,
         lambda j, x: algo.actors[j](x),

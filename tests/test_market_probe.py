@@ -121,3 +121,35 @@ def test_refined_argmax_stays_on_the_grid_at_its_ends() -> None:
     rising = 1e-3 * grid + 1e-9 * grid**2  # the maximum is the right end, nearly linear
     assert float(market_probe.refined_argmax(grid, rising)) == 0.0
     assert float(market_probe.refined_argmax(grid, -rising)) == -1.0
+
+
+def test_bottom_curvatures_of_exact_and_of_uncompensated_tanh_followers() -> None:
+    """Exact (linear) responses are straight by policy and by the reward's argmax; a tanh
+    follower with a linear pre-activation bends by the closed form ``-2 t s^2 / (1 - t^2)``."""
+    levels = [0, 1, 2, 2]
+    env = MarketEnv(MarketConfig(levels=levels, demand=120.0, cost=12.0), num_envs=1)
+    h, exact = exact_policies(levels, env.q_max, 120.0 - 12.0)
+    reward = lambda acts: env.profits(env.quantities(acts)).T  # noqa: E731  [N, B]
+    with torch.no_grad():
+        greedy = h.cascade(exact, [torch.ones(1, 1)] * h.n)
+    found = market_probe.bottom_curvatures(h, exact, reward, greedy)
+    assert set(found) == {"2<-0", "2<-1", "3<-0", "3<-1"}
+    for policy, argmax, uncompensated in found.values():
+        assert abs(policy) < 1e-3
+        assert abs(argmax) < 0.03  # float32 argmax, second difference over +-0.1: ~0.015 noise
+        assert uncompensated > 0.5  # the bottom firms sit at a = -0.833, where tanh bends
+
+    x0 = [h.policy_input(j, torch.ones(1, 1), greedy) for j in range(h.n)]
+
+    def tanh_linear(j: int, x: torch.Tensor) -> torch.Tensor:
+        """The exact value and slopes at the greedy point, through tanh of a linear function."""
+        if not h.leaders[j]:
+            return exact(j, x)
+        t0 = exact(j, x0[j])
+        slope = -(2 / (len(h.peers[j]) + 2)) * 0.5  # d a_j / d a_l, a leader's quantity share
+        pre = torch.atanh(t0) + slope / (1 - t0**2) * (x - x0[j])[:, 1:].sum(1, keepdim=True)
+        return torch.tanh(pre)
+
+    bent = market_probe.bottom_curvatures(h, tanh_linear, reward, greedy)
+    for policy, _, uncompensated in bent.values():
+        assert policy == pytest.approx(uncompensated, rel=0.02)
