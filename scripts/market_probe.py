@@ -172,7 +172,7 @@ def bottom_curvatures(
             t, s = policy[1], (policy[2] - policy[0]) / (2 * step)
             second = [(v[0] + v[2] - 2 * v[1]) / step**2 for v in (policy, argmax)]
             out[f"{j}<-{lead}"] = tuple(
-                round(x, 3) for x in (*second, -2 * t * s * s / (1 - t * t))
+                round(x, 3) for x in (*second, -2 * t * s * s / max(1 - t * t, 1e-12))
             )
     return out
 
