@@ -36,7 +36,7 @@ import torch
 from smarl.nets import Actor, mlp
 
 X_LEADER, X_MIDDLE = 0.5, 0.25  # the closed form's shares of a leader and its middle firm
-SPREAD_LEADER, SPREAD_MIDDLE, SPREAD_FLOOR = 0.3, 0.15, 0.1  # action std, room-scaled
+SPREAD_LEADER, SPREAD_FLOOR = 0.3, 0.1  # room-scaled exploration: max(0.3 (1 - |a|), 0.1)
 
 
 def middle_slope(c: float) -> float:
@@ -101,10 +101,19 @@ def slope_table() -> None:
 
 
 # ------------------------------------------------------------------ smallest learned cases
-def leader_actions(batch: int, g: torch.Generator) -> tuple[torch.Tensor, torch.Tensor]:
-    a_leader = (2 * X_LEADER - 1 + SPREAD_LEADER * torch.randn(batch, 1, generator=g)).clamp(-1, 1)
-    a_middle = (2 * X_MIDDLE - 1 + SPREAD_MIDDLE * torch.randn(batch, 1, generator=g)).clamp(-1, 1)
-    return a_leader, a_middle
+def room_std(a: float) -> float:
+    """``+experiment=stackelberg_exact``'s exploration std at action ``a``."""
+    return max(SPREAD_LEADER * (1 - abs(a)), SPREAD_FLOOR)
+
+
+def leader_actions(
+    batch: int, g: torch.Generator, x_leader: float = X_LEADER, x_middle: float = X_MIDDLE
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """The leader's and the middle firm's explored actions around their means."""
+    a_leader, a_middle = 2 * x_leader - 1, 2 * x_middle - 1
+    lead = a_leader + room_std(a_leader) * torch.randn(batch, 1, generator=g)
+    mid = a_middle + room_std(a_middle) * torch.randn(batch, 1, generator=g)
+    return lead.clamp(-1, 1), mid.clamp(-1, 1)
 
 
 def share_of(a: torch.Tensor) -> torch.Tensor:
@@ -117,18 +126,27 @@ def along_middle(response: Callable[[float], float], h: float = 0.05) -> tuple[f
     return v0, (up - down) / (2 * h), (up + down - 2 * v0) / h**2
 
 
-def report(label: str, n: int, share: float, slope: float, curvature: float) -> None:
-    c = (n + 1) * X_MIDDLE * n * curvature
-    exact = bottom_share(n, X_LEADER + X_MIDDLE)
+def report(
+    label: str, n: int, x_leader: float, x_middle: float, share: float, slope: float, curv: float
+) -> None:
+    c = (n + 1) * x_middle * n * curv
+    uncompensated = tanh_curvature(n, x_leader, x_middle) / ((n + 1) * x_middle * n)
     print(
-        f"{label}: share {share:.4f} ({exact:.4f}), slope {slope:.3f} ({-1 / (n + 1):.3f}), "
-        f"curvature {curvature:.3f} "
-        f"(0; uncompensated tanh {tanh_curvature(n) / ((n + 1) * X_MIDDLE * n):.3f}) -> middle "
-        f"slope {middle_slope(c):.3f} (-0.5)"
+        f"{label}: share {share:.4f} ({bottom_share(n, x_leader + x_middle):.4f}), slope "
+        f"{slope:.3f} ({-1 / (n + 1):.3f}), curvature {curv:.3f} (0; uncompensated tanh "
+        f"{uncompensated:.3f}) -> middle slope {middle_slope(c):.3f} (-0.5)"
     )
 
 
-def train_actor(n: int, seed: int, reg: float, steps: int, batch: int = 256) -> Actor:
+def train_actor(
+    n: int,
+    seed: int,
+    reg: float,
+    steps: int,
+    x_leader: float = X_LEADER,
+    x_middle: float = X_MIDDLE,
+    batch: int = 256,
+) -> Actor:
     """One bottom firm's policy on ``-8 x_b (1 - X) + reg * mean(pre^2)``, peers exact."""
     torch.manual_seed(seed)
     g = torch.Generator().manual_seed(seed)
@@ -136,7 +154,7 @@ def train_actor(n: int, seed: int, reg: float, steps: int, batch: int = 256) -> 
     opt = torch.optim.Adam(actor.parameters(), lr=1e-3)
     decay = torch.optim.lr_scheduler.LambdaLR(opt, lambda k: 1 - 0.9 * k / steps)  # lr_final 0.1
     for _ in range(steps):
-        a_leader, a_middle = leader_actions(batch, g)
+        a_leader, a_middle = leader_actions(batch, g, x_leader, x_middle)
         pre = actor.net(torch.cat([torch.ones(batch, 1), a_leader, a_middle], 1))
         upstream = share_of(a_leader) + share_of(a_middle)
         own = share_of(torch.tanh(pre))
@@ -150,16 +168,25 @@ def train_actor(n: int, seed: int, reg: float, steps: int, batch: int = 256) -> 
     return actor
 
 
-def actor_response(actor: Actor) -> Callable[[float], float]:
+def actor_response(
+    actor: Actor, x_leader: float = X_LEADER, x_middle: float = X_MIDDLE
+) -> Callable[[float], float]:
     def response(dx_middle: float) -> float:
-        inp = torch.tensor([[1.0, 2 * X_LEADER - 1, 2 * (X_MIDDLE + dx_middle) - 1]])
+        inp = torch.tensor([[1.0, 2 * x_leader - 1, 2 * (x_middle + dx_middle) - 1]])
         with torch.no_grad():
             return float(share_of(actor(inp)))
 
     return response
 
 
-def train_critic(n: int, seed: int, steps: int, batch: int = 256) -> torch.nn.Module:
+def train_critic(
+    n: int,
+    seed: int,
+    steps: int,
+    x_leader: float = X_LEADER,
+    x_middle: float = X_MIDDLE,
+    batch: int = 256,
+) -> torch.nn.Module:
     """One bottom firm's critic ``Q(a_L, a_m, a_b, a_peers)`` regressed on exact rewards."""
     torch.manual_seed(seed)
     g = torch.Generator().manual_seed(seed)
@@ -167,7 +194,7 @@ def train_critic(n: int, seed: int, steps: int, batch: int = 256) -> torch.nn.Mo
     opt = torch.optim.Adam(critic.parameters(), lr=1e-3)
     decay = torch.optim.lr_scheduler.LambdaLR(opt, lambda k: 1 - 0.9 * k / steps)
     for _ in range(steps):
-        a_leader, a_middle = leader_actions(batch, g)
+        a_leader, a_middle = leader_actions(batch, g, x_leader, x_middle)
         respond = 2 * bottom_share(n, share_of(a_leader) + share_of(a_middle)) - 1
         bottoms = (respond + SPREAD_FLOOR * torch.randn(batch, n, generator=g)).clamp(-1, 1)
         actions = torch.cat([a_leader, a_middle, bottoms], 1)
@@ -181,18 +208,20 @@ def train_critic(n: int, seed: int, steps: int, batch: int = 256) -> torch.nn.Mo
     return critic
 
 
-def critic_response(critic: torch.nn.Module, n: int) -> Callable[[float], float]:
+def critic_response(
+    critic: torch.nn.Module, n: int, x_leader: float = X_LEADER, x_middle: float = X_MIDDLE
+) -> Callable[[float], float]:
     """The argmax over the own action near the data (a in [-1, -0.6]), peers exact."""
     grid = torch.linspace(-1.0, -0.6, 20_001).unsqueeze(1)
 
     def response(dx_middle: float) -> float:
-        x_middle = X_MIDDLE + dx_middle
-        peers = 2 * bottom_share(n, X_LEADER + x_middle) - 1
+        x_m = x_middle + dx_middle
+        peers = 2 * bottom_share(n, x_leader + x_m) - 1
         rows = grid.shape[0]
         inp = torch.cat(
             [
-                torch.full((rows, 1), 2 * X_LEADER - 1),
-                torch.full((rows, 1), 2 * x_middle - 1),
+                torch.full((rows, 1), 2 * x_leader - 1),
+                torch.full((rows, 1), 2 * x_m - 1),
                 grid,
                 torch.full((rows, n - 1), peers),
             ],
@@ -204,32 +233,116 @@ def critic_response(critic: torch.nn.Module, n: int) -> Callable[[float], float]
     return response
 
 
+def learner(
+    n: int,
+    seed: int,
+    x_leader: float,
+    x_middle: float,
+    rows: int,
+    report_every: int,
+    reg: float = 1e-3,
+) -> list[tuple[int, float, float, float, float]]:
+    """One bottom firm's actor *and* critic learning together against fixed leaders (means at
+    ``x_leader``, ``x_middle``, room-scaled spreads) and ``n - 1`` peers at their exact
+    responses plus noise, from a FIFO replay of 4096 rows: 64 rows a rollout, 16 updates
+    (``updates_per_step=0.25``), batch 256, critic then actor, Adam 1e-3 decaying to 1e-4,
+    gradient clip 0.5, penalty ``reg``, as ``+experiment=stackelberg_exact`` trains a bottom firm.
+    Every ``report_every`` rows: (rows, the policy's share, slope and curvature along the middle
+    firm's share, the critic argmax's curvature)."""
+    torch.manual_seed(seed)
+    g = torch.Generator().manual_seed(seed)
+    actor = Actor(3, 1, [64, 64], "elu")
+    critic = mlp(2 + n, [64, 64], 1, "silu")
+    opt_a = torch.optim.Adam(actor.parameters(), lr=1e-3)
+    opt_c = torch.optim.Adam(critic.parameters(), lr=1e-3)
+    total_updates = rows // 64 * 16
+    decays = [
+        torch.optim.lr_scheduler.LambdaLR(o, lambda k: 1 - 0.9 * k / total_updates)
+        for o in (opt_a, opt_c)
+    ]
+    buffer = torch.empty(0, 2 + n)
+    out = []
+    for rollout in range(rows // 64):
+        lead, mid = leader_actions(64, g, x_leader, x_middle)
+        with torch.no_grad():
+            own = actor(torch.cat([torch.ones(64, 1), lead, mid], 1))
+        peers = 2 * bottom_share(n, share_of(lead) + share_of(mid)) - 1
+        bottoms = torch.cat([own, peers.expand(64, n - 1)], 1)
+        std = (SPREAD_LEADER * (1 - bottoms.abs())).clamp_min(SPREAD_FLOOR)
+        bottoms = (bottoms + std * torch.randn(64, n, generator=g)).clamp(-1, 1)
+        buffer = torch.cat([buffer, torch.cat([lead, mid, bottoms], 1)])[-4096:]
+        for _ in range(16):
+            batch = buffer[torch.randint(0, len(buffer), (256,), generator=g)]
+            x = share_of(batch)
+            reward = 8 * x[:, 2:3] * (1 - x.sum(1, keepdim=True))
+            loss_c = (critic(batch) - reward).pow(2).mean()
+            opt_c.zero_grad()
+            loss_c.backward()
+            torch.nn.utils.clip_grad_norm_(critic.parameters(), 0.5)
+            opt_c.step()
+            pre = actor.net(torch.cat([torch.ones(256, 1), batch[:, :2]], 1))
+            joint = torch.cat([batch[:, :2], torch.tanh(pre), batch[:, 3:]], 1)
+            loss_a = -critic(joint).mean() + reg * pre.pow(2).mean()
+            opt_a.zero_grad()
+            loss_a.backward()
+            torch.nn.utils.clip_grad_norm_(actor.parameters(), 0.5)
+            opt_a.step()
+            for d in decays:
+                d.step()
+        done = (rollout + 1) * 64
+        if done % report_every == 0:
+            pol = along_middle(actor_response(actor, x_leader, x_middle))
+            arg = along_middle(critic_response(critic, n, x_leader, x_middle))
+            out.append((done, *pol, arg[2]))
+    return out
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="mode", required=True)
     sub.add_parser("slope")
-    for mode in ("actor", "critic"):
+    for mode in ("actor", "critic", "learner"):
         p = sub.add_parser(mode)
         p.add_argument("--seeds", type=int, nargs="+", default=[0, 1])
         p.add_argument("--n", type=int, default=3, help="bottom firms ([0,1,2,2,2]: 3)")
-        p.add_argument("--steps", type=int, default=6000)
-        if mode == "actor":
+        p.add_argument(
+            "--at",
+            nargs=2,
+            type=float,
+            default=[54.0, 27.0],
+            metavar=("Q_LEADER", "Q_MIDDLE"),
+            help="the leaders' mean quantities at (120, 12); [0,1,2,2,2]'s trap: 79 18.6",
+        )
+        if mode == "learner":
+            p.add_argument("--rows", type=int, default=70_000, help="env steps (70k: the rule's)")
+        else:
+            p.add_argument("--steps", type=int, default=6000)
+        if mode != "critic":
             p.add_argument("--reg", type=float, nargs="+", default=[1e-3, 0.0])
     args = parser.parse_args()
     if args.mode == "slope":
         slope_table()
         return
+    n = args.n
+    x_leader, x_middle = (q / 108.0 for q in args.at)
     for seed in args.seeds:
         if args.mode == "actor":
             for reg in args.reg:
-                actor = train_actor(args.n, seed, reg, args.steps)
-                report(
-                    f"actor reg {reg:g} seed {seed}", args.n, *along_middle(actor_response(actor))
-                )
+                actor = train_actor(n, seed, reg, args.steps, x_leader, x_middle)
+                found = along_middle(actor_response(actor, x_leader, x_middle))
+                report(f"actor reg {reg:g} seed {seed}", n, x_leader, x_middle, *found)
+        elif args.mode == "critic":
+            critic = train_critic(n, seed, args.steps, x_leader, x_middle)
+            found = along_middle(critic_response(critic, n, x_leader, x_middle))
+            report(f"critic seed {seed}", n, x_leader, x_middle, *found)
         else:
-            critic = train_critic(args.n, seed, args.steps)
-            response = critic_response(critic, args.n)
-            report(f"critic seed {seed}", args.n, *along_middle(response))
+            for reg in args.reg:
+                found = learner(n, seed, x_leader, x_middle, args.rows, 10_048, reg)
+                for done, *policy, argmax in found:
+                    label = (
+                        f"learner reg {reg:g} seed {seed} rows {done} (critic argmax {argmax:.3f})"
+                    )
+                    report(label, n, x_leader, x_middle, *policy)
 
 
 if __name__ == "__main__":

@@ -50,3 +50,15 @@ def test_an_actor_on_the_exact_reward_learns_to_straighten_tanh_and_the_penalty_
         assert slope == pytest.approx(-0.25, rel=0.05)
     assert abs(curvature[0.0]) < 0.2 * uncompensated
     assert curvature[1e-3] > curvature[0.0]
+
+
+@pytest.mark.slow
+def test_the_learner_pair_straightens_at_the_closed_form():
+    """Actor and critic together on their own replay, leaders fixed at the closed form (docs
+    14.2): by 20k rows the policy's curvature is a small fraction of tanh's bend."""
+    uncompensated = probe.tanh_curvature(3) / ((3 + 1) * probe.X_MIDDLE * 3)
+    reports = probe.learner(3, 0, probe.X_LEADER, probe.X_MIDDLE, rows=20_096, report_every=20_096)
+    ((rows, share, _, policy, _),) = reports
+    assert rows == 20_096
+    assert share == pytest.approx(1 / 16, rel=0.1)
+    assert abs(policy) < 0.2 * uncompensated
