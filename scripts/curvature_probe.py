@@ -233,6 +233,16 @@ def critic_response(
     return response
 
 
+def squash(pre: torch.Tensor, tanh_floor: float = 0.0) -> torch.Tensor:
+    """``tanh(pre)``; with ``tanh_floor`` > 0 its backward pass uses ``max(tanh', floor)``, so
+    that an action near a bound still passes on that share of its critic's gradient."""
+    action = torch.tanh(pre)
+    if tanh_floor <= 0:
+        return action
+    slope = (1 - action.detach() ** 2).clamp_min(tanh_floor)
+    return action.detach() + slope * (pre - pre.detach())
+
+
 def learner(
     n: int,
     seed: int,
@@ -241,14 +251,15 @@ def learner(
     rows: int,
     report_every: int,
     reg: float = 1e-3,
+    tanh_floor: float = 0.0,
 ) -> list[tuple[int, float, float, float, float]]:
     """One bottom firm's actor *and* critic learning together against fixed leaders (means at
     ``x_leader``, ``x_middle``, room-scaled spreads) and ``n - 1`` peers at their exact
     responses plus noise, from a FIFO replay of 4096 rows: 64 rows a rollout, 16 updates
     (``updates_per_step=0.25``), batch 256, critic then actor, Adam 1e-3 decaying to 1e-4,
-    gradient clip 0.5, penalty ``reg``, as ``+experiment=stackelberg_exact`` trains a bottom firm.
-    Every ``report_every`` rows: (rows, the policy's share, slope and curvature along the middle
-    firm's share, the critic argmax's curvature)."""
+    gradient clip 0.5, penalty ``reg``, as ``+experiment=stackelberg_exact`` trains a bottom firm
+    (``tanh_floor``: see :func:`squash`). Every ``report_every`` rows: (rows, the policy's
+    share, slope and curvature along the middle firm's share, the critic argmax's curvature)."""
     torch.manual_seed(seed)
     g = torch.Generator().manual_seed(seed)
     actor = Actor(3, 1, [64, 64], "elu")
@@ -281,7 +292,7 @@ def learner(
             torch.nn.utils.clip_grad_norm_(critic.parameters(), 0.5)
             opt_c.step()
             pre = actor.net(torch.cat([torch.ones(256, 1), batch[:, :2]], 1))
-            joint = torch.cat([batch[:, :2], torch.tanh(pre), batch[:, 3:]], 1)
+            joint = torch.cat([batch[:, :2], squash(pre, tanh_floor), batch[:, 3:]], 1)
             loss_a = -critic(joint).mean() + reg * pre.pow(2).mean()
             opt_a.zero_grad()
             loss_a.backward()
@@ -319,6 +330,8 @@ def main() -> None:
             p.add_argument("--steps", type=int, default=6000)
         if mode != "critic":
             p.add_argument("--reg", type=float, nargs="+", default=[1e-3, 0.0])
+        if mode == "learner":
+            p.add_argument("--tanh-floor", type=float, default=0.0, help="see squash()")
     args = parser.parse_args()
     if args.mode == "slope":
         slope_table()
@@ -337,7 +350,9 @@ def main() -> None:
             report(f"critic seed {seed}", n, x_leader, x_middle, *found)
         else:
             for reg in args.reg:
-                found = learner(n, seed, x_leader, x_middle, args.rows, 10_048, reg)
+                found = learner(
+                    n, seed, x_leader, x_middle, args.rows, 10_048, reg, args.tanh_floor
+                )
                 for done, *policy, argmax in found:
                     label = (
                         f"learner reg {reg:g} seed {seed} rows {done} (critic argmax {argmax:.3f})"

@@ -62,3 +62,14 @@ def test_the_learner_pair_straightens_at_the_closed_form():
     assert rows == 20_096
     assert share == pytest.approx(1 / 16, rel=0.1)
     assert abs(policy) < 0.2 * uncompensated
+
+
+def test_the_tanh_floor_changes_the_backward_pass_only():
+    pre = torch.tensor([-3.0, -1.0, 0.0, 2.5], requires_grad=True)
+    torch.testing.assert_close(probe.squash(pre), torch.tanh(pre), rtol=0, atol=0)
+    out = probe.squash(pre, tanh_floor=0.25)
+    torch.testing.assert_close(out, torch.tanh(pre.detach()), rtol=0, atol=0)
+    out.sum().backward()
+    expected = (1 - torch.tanh(pre.detach()) ** 2).clamp_min(0.25)
+    torch.testing.assert_close(pre.grad, expected)
+    assert pre.grad[0] == 0.25 and pre.grad[2] == 1.0
