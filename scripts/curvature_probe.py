@@ -252,13 +252,15 @@ def learner(
     report_every: int,
     reg: float = 1e-3,
     tanh_floor: float = 0.0,
+    critic_updates: int = 1,
 ) -> list[tuple[int, float, float, float, float]]:
     """One bottom firm's actor *and* critic learning together against fixed leaders (means at
     ``x_leader``, ``x_middle``, room-scaled spreads) and ``n - 1`` peers at their exact
     responses plus noise, from a FIFO replay of 4096 rows: 64 rows a rollout, 16 updates
     (``updates_per_step=0.25``), batch 256, critic then actor, Adam 1e-3 decaying to 1e-4,
     gradient clip 0.5, penalty ``reg``, as ``+experiment=stackelberg_exact`` trains a bottom firm
-    (``tanh_floor``: see :func:`squash`). Every ``report_every`` rows: (rows, the policy's
+    (``tanh_floor``: see :func:`squash`; ``critic_updates`` critic steps before each actor
+    step, the last batch shared). Every ``report_every`` rows: (rows, the policy's
     share, slope and curvature along the middle firm's share, the critic argmax's curvature)."""
     torch.manual_seed(seed)
     g = torch.Generator().manual_seed(seed)
@@ -283,14 +285,15 @@ def learner(
         bottoms = (bottoms + std * torch.randn(64, n, generator=g)).clamp(-1, 1)
         buffer = torch.cat([buffer, torch.cat([lead, mid, bottoms], 1)])[-4096:]
         for _ in range(16):
-            batch = buffer[torch.randint(0, len(buffer), (256,), generator=g)]
-            x = share_of(batch)
-            reward = 8 * x[:, 2:3] * (1 - x.sum(1, keepdim=True))
-            loss_c = (critic(batch) - reward).pow(2).mean()
-            opt_c.zero_grad()
-            loss_c.backward()
-            torch.nn.utils.clip_grad_norm_(critic.parameters(), 0.5)
-            opt_c.step()
+            for _ in range(critic_updates):
+                batch = buffer[torch.randint(0, len(buffer), (256,), generator=g)]
+                x = share_of(batch)
+                reward = 8 * x[:, 2:3] * (1 - x.sum(1, keepdim=True))
+                loss_c = (critic(batch) - reward).pow(2).mean()
+                opt_c.zero_grad()
+                loss_c.backward()
+                torch.nn.utils.clip_grad_norm_(critic.parameters(), 0.5)
+                opt_c.step()
             pre = actor.net(torch.cat([torch.ones(256, 1), batch[:, :2]], 1))
             joint = torch.cat([batch[:, :2], squash(pre, tanh_floor), batch[:, 3:]], 1)
             loss_a = -critic(joint).mean() + reg * pre.pow(2).mean()
@@ -332,6 +335,7 @@ def main() -> None:
             p.add_argument("--reg", type=float, nargs="+", default=[1e-3, 0.0])
         if mode == "learner":
             p.add_argument("--tanh-floor", type=float, default=0.0, help="see squash()")
+            p.add_argument("--critic-updates", type=int, default=1)
     args = parser.parse_args()
     if args.mode == "slope":
         slope_table()
@@ -351,7 +355,15 @@ def main() -> None:
         else:
             for reg in args.reg:
                 found = learner(
-                    n, seed, x_leader, x_middle, args.rows, 10_048, reg, args.tanh_floor
+                    n,
+                    seed,
+                    x_leader,
+                    x_middle,
+                    args.rows,
+                    10_048,
+                    reg,
+                    args.tanh_floor,
+                    args.critic_updates,
                 )
                 for done, *policy, argmax in found:
                     label = (
