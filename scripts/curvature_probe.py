@@ -30,6 +30,7 @@ from __future__ import annotations
 import argparse
 import math
 from collections.abc import Callable
+from typing import Any
 
 import torch
 
@@ -138,6 +139,22 @@ def report(
     )
 
 
+def adam(module: torch.nn.Module, updates: int) -> tuple[torch.optim.Adam, Any]:
+    """Adam at 1e-3 with the learning rate decaying linearly to 0.1x over ``updates`` steps of
+    the returned scheduler (``algo.lr_final: 0.1``)."""
+    opt = torch.optim.Adam(module.parameters(), lr=1e-3)
+    return opt, torch.optim.lr_scheduler.LambdaLR(opt, lambda k: 1 - 0.9 * k / updates)
+
+
+def descend(opt: torch.optim.Optimizer, loss: torch.Tensor, clip: torch.nn.Module | None) -> None:
+    """One optimiser step on ``loss``; ``clip``: the module whose gradient is clipped to 0.5."""
+    opt.zero_grad()
+    loss.backward()
+    if clip is not None:
+        torch.nn.utils.clip_grad_norm_(clip.parameters(), 0.5)
+    opt.step()
+
+
 def train_actor(
     n: int,
     seed: int,
@@ -151,19 +168,14 @@ def train_actor(
     torch.manual_seed(seed)
     g = torch.Generator().manual_seed(seed)
     actor = Actor(3, 1, [64, 64], "elu")
-    opt = torch.optim.Adam(actor.parameters(), lr=1e-3)
-    decay = torch.optim.lr_scheduler.LambdaLR(opt, lambda k: 1 - 0.9 * k / steps)  # lr_final 0.1
+    opt, decay = adam(actor, steps)
     for _ in range(steps):
         a_leader, a_middle = leader_actions(batch, g, x_leader, x_middle)
         pre = actor.net(torch.cat([torch.ones(batch, 1), a_leader, a_middle], 1))
         upstream = share_of(a_leader) + share_of(a_middle)
         own = share_of(torch.tanh(pre))
         total = upstream + own + (n - 1) * bottom_share(n, upstream)
-        loss = -(8 * own * (1 - total)).mean() + reg * pre.pow(2).mean()
-        opt.zero_grad()
-        loss.backward()
-        torch.nn.utils.clip_grad_norm_(actor.parameters(), 0.5)
-        opt.step()
+        descend(opt, -(8 * own * (1 - total)).mean() + reg * pre.pow(2).mean(), actor)
         decay.step()
     return actor
 
@@ -191,8 +203,7 @@ def train_critic(
     torch.manual_seed(seed)
     g = torch.Generator().manual_seed(seed)
     critic = mlp(2 + n, [64, 64], 1, "silu")
-    opt = torch.optim.Adam(critic.parameters(), lr=1e-3)
-    decay = torch.optim.lr_scheduler.LambdaLR(opt, lambda k: 1 - 0.9 * k / steps)
+    opt, decay = adam(critic, steps)
     for _ in range(steps):
         a_leader, a_middle = leader_actions(batch, g, x_leader, x_middle)
         respond = 2 * bottom_share(n, share_of(a_leader) + share_of(a_middle)) - 1
@@ -200,10 +211,7 @@ def train_critic(
         actions = torch.cat([a_leader, a_middle, bottoms], 1)
         x = share_of(actions)
         reward = 8 * x[:, 2:3] * (1 - x.sum(1, keepdim=True))
-        loss = (critic(actions) - reward).pow(2).mean()
-        opt.zero_grad()
-        loss.backward()
-        opt.step()
+        descend(opt, (critic(actions) - reward).pow(2).mean(), None)
         decay.step()
     return critic
 
@@ -266,13 +274,8 @@ def learner(
     g = torch.Generator().manual_seed(seed)
     actor = Actor(3, 1, [64, 64], "elu")
     critic = mlp(2 + n, [64, 64], 1, "silu")
-    opt_a = torch.optim.Adam(actor.parameters(), lr=1e-3)
-    opt_c = torch.optim.Adam(critic.parameters(), lr=1e-3)
     total_updates = rows // 64 * 16
-    decays = [
-        torch.optim.lr_scheduler.LambdaLR(o, lambda k: 1 - 0.9 * k / total_updates)
-        for o in (opt_a, opt_c)
-    ]
+    (opt_a, decay_a), (opt_c, decay_c) = adam(actor, total_updates), adam(critic, total_updates)
     buffer = torch.empty(0, 2 + n)
     out = []
     for rollout in range(rows // 64):
@@ -289,20 +292,12 @@ def learner(
                 batch = buffer[torch.randint(0, len(buffer), (256,), generator=g)]
                 x = share_of(batch)
                 reward = 8 * x[:, 2:3] * (1 - x.sum(1, keepdim=True))
-                loss_c = (critic(batch) - reward).pow(2).mean()
-                opt_c.zero_grad()
-                loss_c.backward()
-                torch.nn.utils.clip_grad_norm_(critic.parameters(), 0.5)
-                opt_c.step()
+                descend(opt_c, (critic(batch) - reward).pow(2).mean(), critic)
             pre = actor.net(torch.cat([torch.ones(256, 1), batch[:, :2]], 1))
             joint = torch.cat([batch[:, :2], squash(pre, tanh_floor), batch[:, 3:]], 1)
-            loss_a = -critic(joint).mean() + reg * pre.pow(2).mean()
-            opt_a.zero_grad()
-            loss_a.backward()
-            torch.nn.utils.clip_grad_norm_(actor.parameters(), 0.5)
-            opt_a.step()
-            for d in decays:
-                d.step()
+            descend(opt_a, -critic(joint).mean() + reg * pre.pow(2).mean(), actor)
+            decay_a.step()
+            decay_c.step()
         done = (rollout + 1) * 64
         if done % report_every == 0:
             pol = along_middle(actor_response(actor, x_leader, x_middle))
