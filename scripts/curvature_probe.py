@@ -241,14 +241,45 @@ def critic_response(
     return response
 
 
-def squash(pre: torch.Tensor, tanh_floor: float = 0.0) -> torch.Tensor:
+def squash(pre: torch.Tensor, tanh_floor: float = 0.0, kind: str = "tanh") -> torch.Tensor:
     """``tanh(pre)``; with ``tanh_floor`` > 0 its backward pass uses ``max(tanh', floor)``, so
-    that an action near a bound still passes on that share of its critic's gradient."""
+    that an action near a bound still passes on that share of its critic's gradient.
+    ``kind="clip"``: ``clamp(pre, -1, 1)`` with the gradient passed straight through."""
+    if kind == "clip":
+        return pre + (pre.clamp(-1, 1) - pre).detach()
     action = torch.tanh(pre)
     if tanh_floor <= 0:
         return action
     slope = (1 - action.detach() ** 2).clamp_min(tanh_floor)
     return action.detach() + slope * (pre - pre.detach())
+
+
+class ProbeActor(torch.nn.Module):
+    """The learner's policy of the bottom firm on ``[1, a_L, a_m]``: ``net`` gives the
+    pre-activation (an MLP of all three, or with ``affine`` ``w(1) . (a_L, a_m) + b(1)``),
+    ``forward`` squashes it with tanh or, for ``kind="clip"``, ``clamp(pre, -1, 1)``."""
+
+    def __init__(self, kind: str = "tanh", affine: bool = False) -> None:
+        super().__init__()
+        self.kind, self.affine = kind, affine
+        self.body = mlp(1, [64, 64], 3, "elu") if affine else Actor(3, 1, [64, 64], "elu").net
+
+    def net(self, x: torch.Tensor) -> torch.Tensor:
+        if not self.affine:
+            return self.body(x)
+        coef = self.body(x[:, :1])
+        return (coef[:, :2] * x[:, 1:]).sum(1, keepdim=True) + coef[:, 2:]
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        pre = self.net(x)
+        return pre.clamp(-1, 1) if self.kind == "clip" else torch.tanh(pre)
+
+
+def learner_actor(kind: str, affine: bool) -> torch.nn.Module:
+    """``Actor(3, 1, [64, 64], "elu")`` (the experiment's), or a :class:`ProbeActor` variant."""
+    if kind == "tanh" and not affine:
+        return Actor(3, 1, [64, 64], "elu")
+    return ProbeActor(kind, affine)
 
 
 def learner(
@@ -261,6 +292,8 @@ def learner(
     reg: float = 1e-3,
     tanh_floor: float = 0.0,
     critic_updates: int = 1,
+    kind: str = "tanh",
+    affine: bool = False,
 ) -> list[tuple[int, float, float, float, float]]:
     """One bottom firm's actor *and* critic learning together against fixed leaders (means at
     ``x_leader``, ``x_middle``, room-scaled spreads) and ``n - 1`` peers at their exact
@@ -268,11 +301,13 @@ def learner(
     (``updates_per_step=0.25``), batch 256, critic then actor, Adam 1e-3 decaying to 1e-4,
     gradient clip 0.5, penalty ``reg``, as ``+experiment=stackelberg_exact`` trains a bottom firm
     (``tanh_floor``: see :func:`squash`; ``critic_updates`` critic steps before each actor
-    step, the last batch shared). Every ``report_every`` rows: (rows, the policy's
-    share, slope and curvature along the middle firm's share, the critic argmax's curvature)."""
+    step, the last batch shared; ``kind``/``affine``: see :class:`ProbeActor`, where the clip
+    passes the actor's gradient straight through and penalises only ``|pre| - 1 > 0``).
+    Every ``report_every`` rows: (rows, the policy's share, slope and curvature along the
+    middle firm's share, the critic argmax's curvature)."""
     torch.manual_seed(seed)
     g = torch.Generator().manual_seed(seed)
-    actor = Actor(3, 1, [64, 64], "elu")
+    actor = learner_actor(kind, affine)
     critic = mlp(2 + n, [64, 64], 1, "silu")
     total_updates = rows // 64 * 16
     (opt_a, decay_a), (opt_c, decay_c) = adam(actor, total_updates), adam(critic, total_updates)
@@ -294,8 +329,9 @@ def learner(
                 reward = 8 * x[:, 2:3] * (1 - x.sum(1, keepdim=True))
                 descend(opt_c, (critic(batch) - reward).pow(2).mean(), critic)
             pre = actor.net(torch.cat([torch.ones(256, 1), batch[:, :2]], 1))
-            joint = torch.cat([batch[:, :2], squash(pre, tanh_floor), batch[:, 3:]], 1)
-            descend(opt_a, -critic(joint).mean() + reg * pre.pow(2).mean(), actor)
+            joint = torch.cat([batch[:, :2], squash(pre, tanh_floor, kind), batch[:, 3:]], 1)
+            excess = pre if kind == "tanh" else (pre.abs() - 1).clamp_min(0)
+            descend(opt_a, -critic(joint).mean() + reg * excess.pow(2).mean(), actor)
             decay_a.step()
             decay_c.step()
         done = (rollout + 1) * 64
@@ -331,6 +367,8 @@ def main() -> None:
         if mode == "learner":
             p.add_argument("--tanh-floor", type=float, default=0.0, help="see squash()")
             p.add_argument("--critic-updates", type=int, default=1)
+            p.add_argument("--squash", choices=["tanh", "clip"], default="tanh")
+            p.add_argument("--affine", action="store_true")
     args = parser.parse_args()
     if args.mode == "slope":
         slope_table()
@@ -359,6 +397,8 @@ def main() -> None:
                     reg,
                     args.tanh_floor,
                     args.critic_updates,
+                    args.squash,
+                    args.affine,
                 )
                 for done, *policy, argmax in found:
                     label = (

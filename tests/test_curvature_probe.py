@@ -73,3 +73,17 @@ def test_the_tanh_floor_changes_the_backward_pass_only():
     expected = (1 - torch.tanh(pre.detach()) ** 2).clamp_min(0.25)
     torch.testing.assert_close(pre.grad, expected)
     assert pre.grad[0] == 0.25 and pre.grad[2] == 1.0
+
+
+def test_probe_actor_variants() -> None:
+    """``learner --affine``: the pre-activation is affine in the leaders' actions (zero second
+    difference, the MLP's would not be); ``--squash clip`` clamps into the box."""
+    torch.manual_seed(0)
+    x = torch.cat([torch.ones(8, 1), torch.randn(8, 2)], 1)
+    step = torch.tensor([[0.0, 0.3, -0.2]])
+    for affine, flat in ((True, True), (False, False)):
+        actor = probe.learner_actor("clip", affine)
+        second = actor.net(x + step) + actor.net(x - step) - 2 * actor.net(x)
+        assert bool(second.abs().max() < 1e-5) is flat
+        assert actor(10 * x).abs().max() <= 1.0
+    assert isinstance(probe.learner_actor("tanh", False), probe.Actor)

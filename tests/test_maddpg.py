@@ -64,6 +64,30 @@ def test_actor_loss_and_gradient_by_hand():
         torch.testing.assert_close(grads[i][1], dpre.sum(0))
 
 
+@pytest.mark.parametrize("peers", ["buffer", "policy"])
+def test_actor_loss_sees_the_peers_the_config_names(peers):
+    """``algo.peer_actions``: the other agents' actions in an actor's loss are the stored ones
+    (MADDPG), or their current policies' at the stored observations."""
+    spec = make_spec([0, 0, 0], obs_dims=[2, 2, 2], act_dims=[1, 1, 1])
+    algo = linear_maddpg(spec, peer_actions=peers)
+    batch = random_batch(spec, size=6)
+    _, metrics = algo.actor_gradients(batch)
+    layer = algo.critic.net[0]
+    x = torch.cat(batch.obs, 1)
+    now = [
+        torch.tanh(o @ a.net[0].weight.T + a.net[0].bias)
+        for o, a in zip(batch.obs, algo.actors, strict=True)
+    ]
+    for i in range(3):
+        others = batch.act if peers == "buffer" else now
+        acts = [now[i] if k == i else others[k] for k in range(3)]
+        q = torch.cat([x, *acts], 1) @ layer.weight[i] + layer.bias[i]
+        torch.testing.assert_close(metrics["actor_loss"][i], -q.mean())
+        stored = [now[i] if k == i else batch.act[k] for k in range(3)]
+        q_stored = torch.cat([x, *stored], 1) @ layer.weight[i] + layer.bias[i]
+        assert (peers == "buffer") == bool(torch.isclose(q.mean(), q_stored.mean()))
+
+
 def test_critic_loss_decreases_on_a_fixed_batch():
     spec = make_spec([0, 0])
     algo = make_algo("maddpg", spec, tau=0.0)  # targets frozen: a plain regression

@@ -5,7 +5,8 @@ composed function is built here explicitly (not with Hierarchy.cascade):
 
     a_i = mu_i(o_i, a_L(i)),   a_j = mu_j(o_j, a_L(j)) for j in F(i), level by level,
 
-with every leader that is not i and every peer of i taken from the buffer.
+with every leader that is not i and every peer of i taken from the buffer (or, with
+``algo.peer_actions=policy``, every peer at its current policy's action).
 """
 
 import pytest
@@ -17,7 +18,7 @@ from smarl.schedules import StaticConfig
 LEVELS = [0, 1, 1, 2]
 
 
-def build(alpha: float, scale: str, norm: str, levels=LEVELS, seed: int = 0):
+def build(alpha: float, scale: str, norm: str, levels=LEVELS, seed: int = 0, peers: str = "buffer"):
     torch.manual_seed(seed)
     spec = make_spec(
         levels, obs_dims=[3, 2, 4, 3][: len(levels)], act_dims=[2, 1, 2, 2][: len(levels)]
@@ -30,21 +31,26 @@ def build(alpha: float, scale: str, norm: str, levels=LEVELS, seed: int = 0):
         follower_scale=scale,
         follower_norm=norm,
         actor_preact_reg=0.0,  # compared with the bare composed Q below
+        peer_actions=peers,
     )
     algo.actors.double()
     algo.critic.double()
     return algo, random_batch(spec, size=7, seed=seed, dtype=torch.float64)
 
 
-def composed_q(algo, batch, i, params, live_in_own_slot=True):
+def composed_q(algo, batch, i, params, live_in_own_slot=True, peers_from_policy=False):
     """``Q_i(x, a_L, a_i, a_F(a_i))`` as an explicit function of actor i's parameters."""
     h = algo.hierarchy
+    acts = list(batch.act)
+    if peers_from_policy:  # mu_k(o_k, a_L(k) from the buffer), a constant for actor i
+        for k in h.peers[i]:
+            inp = torch.cat([batch.obs[k], *[batch.act[j] for j in h.leaders[k]]], 1)
+            acts[k] = algo.actors[k](inp).detach()
     own = torch.func.functional_call(
         algo.actors[i],
         params,
         (torch.cat([batch.obs[i], *[batch.act[k] for k in h.leaders[i]]], 1),),
     )
-    acts = list(batch.act)
     acts[i] = own
     for level in sorted({h.levels[j] for j in h.followers[i]}):
         for j in [j for j in h.followers[i] if h.levels[j] == level]:
@@ -58,9 +64,9 @@ def composed_q(algo, batch, i, params, live_in_own_slot=True):
     return algo.critic(critic_in)[i].mean()
 
 
-def grad_of(algo, batch, i, live_in_own_slot):
+def grad_of(algo, batch, i, live_in_own_slot, peers_from_policy=False):
     params = dict(algo.actors[i].named_parameters())
-    loss = -composed_q(algo, batch, i, params, live_in_own_slot)
+    loss = -composed_q(algo, batch, i, params, live_in_own_slot, peers_from_policy)
     grads = torch.autograd.grad(loss, list(params.values()), allow_unused=True)
     return [
         torch.zeros_like(p) if g is None else g for p, g in zip(params.values(), grads, strict=True)
@@ -144,6 +150,22 @@ def test_two_agents_on_every_level():
         expected = grad_of(algo, batch, i, live_in_own_slot=True)
         for g, e in zip(grads[i], expected, strict=True):
             torch.testing.assert_close(g, e)
+
+
+@pytest.mark.parametrize("levels", [LEVELS, [0, 0, 1, 2], [0, 1, 1, 1]])
+def test_peers_at_their_current_policies(levels):
+    """``algo.peer_actions=policy``: each role's peers enter its update (its own term and its
+    followers' cascade) at their current policies' actions; leaders stay the buffer's."""
+    algo, batch = build(alpha=1.0, scale="alpha", norm="none", levels=levels, peers="policy")
+    grads, _ = algo.actor_gradients(batch)
+    differs = False
+    for i in range(algo.n):
+        expected = grad_of(algo, batch, i, True, peers_from_policy=True)
+        buffer_peers = grad_of(algo, batch, i, True, peers_from_policy=False)
+        for g, e, b in zip(grads[i], expected, buffer_peers, strict=True):
+            torch.testing.assert_close(g, e)
+            differs |= bool((e - b).abs().max() > 1e-6)
+    assert differs  # the buffer's peers give another gradient: the check can fail
 
 
 def test_a_frozen_follower_passes_gradients_to_its_input_only():

@@ -97,6 +97,13 @@ class CriticConfig:
     l2: float = 0.0
 
 
+class PeerActions(str, Enum):
+    """Where an actor update takes its peers' actions from (``algo.peer_actions``)."""
+
+    buffer = "buffer"  # the stored, explored actions (MADDPG, Lowe et al. 2017, Alg. 1)
+    policy = "policy"  # the peers' current policies at the stored observations and leaders
+
+
 @dataclass
 class AlgoConfig:
     """Fields shared by the actor-critic algorithms (SPEC 2, 6); the single source of their
@@ -125,6 +132,14 @@ class AlgoConfig:
     # target smoothing noise and its clip (e.g. [1.0, 0.1]: a tenth on the highway's steering).
     # null = 1 everywhere.
     noise_scale: list[float] | None = None
+    # The actions of a role's peers (the other roles on its level) in its actor update.
+    # "buffer": what they executed; a best response to those is one to their exploration
+    # noise, which a bound clips one-sidedly (a firm at q = 0 floods the data with
+    # q > 0), and to their policies of the last few thousand steps (stale). "policy": their
+    # current policies at the stored observations and leaders' actions, so that peers
+    # best-respond to each other as the level's Nash game defines (docs/market-hierarchies.md
+    # section 15). The critic is still trained on what was executed.
+    peer_actions: PeerActions = PeerActions.buffer
     # Running observation normalisation (SPEC 6, author's code; smarl.normalization)
     obs_norm: bool = False
     obs_norm_clip: float = 5.0  # normalised observations are clipped to [-clip, clip]

@@ -25,7 +25,7 @@ from torch.nn import functional as F
 
 from smarl.algos.base import Algorithm, TrainContext
 from smarl.buffer import Batch
-from smarl.config import AlgoConfig, ConfigError, CriticLoss
+from smarl.config import AlgoConfig, ConfigError, CriticLoss, PeerActions
 from smarl.exploration import Exploration, ExplorationSetup, make_exploration
 from smarl.hierarchy import Hierarchy
 from smarl.nets import Actor, CriticEnsemble, polyak_update_
@@ -362,7 +362,10 @@ class MADDPG(Algorithm):
         """Per-actor gradient of ``-Q_i(x, a_i = mu_i(o_i, a_L), a_-i from the buffer)``
         (thesis Alg. 1), before clipping; and the losses."""
         live, preact_penalty = self.live_actions(batch)
-        per_member = [self.with_action(batch.act, {i: live[i]}) for i in range(self.n)]
+        per_member = [
+            self.with_action(others, {i: live[i]})
+            for i, others in enumerate(self.update_context(batch, live))
+        ]
         joint = self.adversarial_joint(self.critic, batch.obs, self.joint_actions(per_member))
         q = self.critic_values(self.critic, batch.obs, joint)  # M3DDPG eq. 2.9 if perturbed
         loss = -q.mean(dim=1)  # [N]; loss[i] depends on actor i only
@@ -370,6 +373,19 @@ class MADDPG(Algorithm):
         return self.actor_grads(regularised), {"actor_loss": loss.detach()}
 
     # ------------------------------------------------------------------ gradient plumbing
+    def update_context(self, batch: Batch, live: Sequence[Tensor]) -> list[list[Tensor]]:
+        """Per role ``i``, every role's action as ``i``'s actor update sees it before its own
+        (and, in SMARL, its followers') are swapped in: the buffer's, with ``i``'s peers at
+        their current policies' actions ``live`` (detached) where ``algo.peer_actions`` is
+        ``policy``."""
+        if PeerActions(self.cfg.peer_actions) is PeerActions.buffer:
+            return [list(batch.act)] * self.n
+        now = [a.detach() for a in live]
+        return [
+            self.with_action(batch.act, {k: now[k] for k in self.hierarchy.peers[i]})
+            for i in range(self.n)
+        ]
+
     @staticmethod
     def with_action(actions: Sequence[Tensor], replace: dict[int, Tensor]) -> list[Tensor]:
         """A copy of ``actions`` with the roles in ``replace`` swapped for the given tensors."""

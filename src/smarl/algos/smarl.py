@@ -116,31 +116,36 @@ class SMARL(MADDPG):
     def alpha(self) -> float:
         return self.schedule(self.env_steps)
 
-    def response_cascade(self, batch: Batch, leader: int, action: Tensor) -> dict[int, Tensor]:
+    def response_cascade(
+        self, batch: Batch, leader: int, action: Tensor, others: list[Tensor] | None = None
+    ) -> dict[int, Tensor]:
         """``a_F(a_i)``: the followers of ``leader`` recomputed level by level with ``action``
-        live in their inputs; everyone else keeps the buffer action (SPEC 3.3).
+        live in their inputs; everyone else keeps its action in ``others`` (default: the
+        buffer's; SPEC 3.3).
 
         The followers' parameters are detached, so the result depends on the leader's
         parameters only through ``action``: each leader's follower loss then differentiates
         to its own ``g_f`` even when all leaders are backpropagated together.
         """
         followers = set(self.hierarchy.followers[leader])
-        given = {k: a for k, a in enumerate(batch.act) if k not in followers}
+        others = list(batch.act) if others is None else others
+        given = {k: a for k, a in enumerate(others) if k not in followers}
         given[leader] = action
         actions = self.hierarchy.cascade(lambda j, x: self.actors[j].frozen(x), batch.obs, given)
         return {j: actions[j] for j in followers}
 
     def actor_gradients(self, batch: Batch) -> tuple[list[list[Tensor]], dict[str, Tensor]]:
         live, preact_penalty = self.live_actions(batch)  # a_i = mu_i(o_i, a_L)
-        responses = [self.response_cascade(batch, i, live[i]) for i in range(self.n)]
-        primary = [  # Q_i(x, a_L, a_i, stop_grad(a_F)); peers from the buffer
+        context = self.update_context(batch, live)  # leaders from the buffer; peers per config
+        responses = [self.response_cascade(batch, i, live[i], context[i]) for i in range(self.n)]
+        primary = [  # Q_i(x, a_L, a_i, stop_grad(a_F))
             self.with_action(
-                batch.act, {i: live[i], **{j: a.detach() for j, a in responses[i].items()}}
+                context[i], {i: live[i], **{j: a.detach() for j, a in responses[i].items()}}
             )
             for i in range(self.n)
         ]
         follower = [  # Q_i(x, a_L, stop_grad(a_i), a_F(a_i))
-            self.with_action(batch.act, {i: live[i].detach(), **responses[i]})
+            self.with_action(context[i], {i: live[i].detach(), **responses[i]})
             for i in range(self.n)
         ]
         loss_p = -self.critic_values(self.critic, batch.obs, self.joint_actions(primary)).mean(1)
