@@ -38,7 +38,8 @@ MARKET = [
     "checkpoint_interval=1280",
     "progress=false",
 ]
-# predator_prey with parameter noise and observation normalisation: the checkpoint at 200 is
+# predator_prey with parameter noise, observation normalisation and the critics' action
+# standardisation: the checkpoint at 200 is
 # inside the random warm-up (warm-up generator), mid-episode (physical state, env generator,
 # running returns); after it come episode truncations, the replay ring wrapping around
 # (buffer_size < total_steps) and all the updates.
@@ -47,6 +48,7 @@ PREDATOR_PREY = [
     "algo=smarl",
     "algo/exploration=param_noise",
     "algo.obs_norm=true",
+    "algo.critic.action_norm_rate=0.05",
     "total_steps=480",
     "num_envs=4",
     "warmup_steps=240",

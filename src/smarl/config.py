@@ -95,6 +95,12 @@ class CriticConfig:
     # (Adam's coupled weight_decay); the thesis's critic_l2_reg 1e-2 (SPEC 6, author's code).
     # 0 = none.
     l2: float = 0.0
+    # Standardise the critics' action inputs: each action dimension enters as (a - m) / s, m and
+    # s^2 moving averages, at this rate per critic update, of the training batches' mean and
+    # variance (smarl.normalization.ActionStandardizer). A firm near q = 0 explores 0.1 around
+    # a = -0.9: raw, the critic fits its own action's effect last, and the firm's policy
+    # follows that unfitted gradient. 0 = raw actions.
+    action_norm_rate: float = 0.0
 
 
 class PeerActions(str, Enum):

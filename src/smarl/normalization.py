@@ -1,5 +1,6 @@
 """Running observation normalisation (SPEC 6: "observations normalised (running mean/std,
-clipped to +-5)" *(author's code)*).
+clipped to +-5)" *(author's code)*), and the critics' action standardisation
+(:class:`ActionStandardizer`, ``algo.critic.action_norm_rate``).
 
 Every observation feature of every role has its own running mean and variance; a network sees
 ``clip((o - mean) / sqrt(var + eps), -clip, clip)``. The statistics are updated only from the
@@ -118,3 +119,58 @@ class ObservationNormalizer:
     def load_state_dict(self, state: dict[str, Any]) -> None:
         self.stats.load_state_dict(state["stats"])
         self.clip = float(state["clip"])
+
+
+class ActionStandardizer:
+    """The critics' view of a joint action: ``(a - m) / s`` per action dimension, where ``m``
+    and ``s^2`` are exponential moving averages (weight ``rate`` per update) of the mean and
+    variance of the training batches' stored actions, i.e. of the replay buffer's.
+
+    Why: a follower near a bound explores a spread of 0.1 around a point far from 0, so raw,
+    its own action is a small, off-centre input whose effect on its reward the critic's
+    regression fits last; standardised, it is as large as any other input
+    (docs/market-hierarchies.md section 15). Moving averages of the buffer's statistics follow
+    the data as slowly as the buffer turns over. The first update takes the batch's statistics
+    as they are; before it, the map is the identity.
+    """
+
+    def __init__(self, dim: int, rate: float, device: str | torch.device = "cpu") -> None:
+        if not 0.0 < rate <= 1.0:
+            raise ValueError(f"action standardisation rate must be in (0, 1], got {rate}")
+        self.rate = float(rate)
+        self.count = 0
+        self.mean = torch.zeros(int(dim), device=device)
+        self.var = torch.ones(int(dim), device=device)
+
+    @torch.no_grad()
+    def update(self, actions: Tensor) -> None:
+        """Fold one batch ``[B, dim]`` of stored joint actions into the statistics."""
+        if actions.dim() != 2 or actions.shape[1] != self.mean.shape[0]:
+            raise ValueError(
+                f"ActionStandardizer expects [B, {self.mean.shape[0]}] batches, got "
+                f"{tuple(actions.shape)}"
+            )
+        mean, var = actions.mean(dim=0), actions.var(dim=0, unbiased=False)
+        w = 1.0 if self.count == 0 else self.rate
+        self.mean.lerp_(mean, w)
+        self.var.lerp_(var, w)
+        self.count += 1
+
+    def __call__(self, joint: Tensor) -> Tensor:
+        """``(joint - m) / sqrt(s^2 + eps)`` over the last dimension; constants for autograd."""
+        if self.count == 0:
+            return joint
+        return (joint - self.mean) / torch.sqrt(self.var + VAR_EPS)
+
+    def state_dict(self) -> dict[str, Any]:
+        return {"count": self.count, "mean": self.mean.clone(), "var": self.var.clone()}
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        if state["mean"].shape != self.mean.shape:
+            raise ValueError(
+                f"ActionStandardizer: saved statistics have {state['mean'].shape[0]} "
+                f"dimensions, this one has {self.mean.shape[0]}"
+            )
+        self.count = int(state["count"])
+        self.mean = state["mean"].to(self.mean)
+        self.var = state["var"].to(self.var)

@@ -29,7 +29,7 @@ from smarl.config import AlgoConfig, ConfigError, CriticLoss, PeerActions
 from smarl.exploration import Exploration, ExplorationSetup, make_exploration
 from smarl.hierarchy import Hierarchy
 from smarl.nets import Actor, CriticEnsemble, polyak_update_
-from smarl.normalization import ObservationNormalizer
+from smarl.normalization import ActionStandardizer, ObservationNormalizer
 from smarl.registry import ALGOS
 
 
@@ -108,6 +108,13 @@ class MADDPG(Algorithm):
             ObservationNormalizer(spec.obs_dims, cfg.obs_norm_clip, self.device)
             if cfg.obs_norm
             else None
+        )
+        # The critics' action standardisation (algo.critic.action_norm_rate); None = raw actions.
+        rate = float(cfg.critic.action_norm_rate)
+        if not 0.0 <= rate <= 1.0:
+            raise ConfigError(f"algo.critic.action_norm_rate must be in [0, 1], got {rate}")
+        self.action_norm = (
+            ActionStandardizer(sum(spec.act_dims), rate, self.device) if rate > 0 else None
         )
         self.updates = 0
 
@@ -236,6 +243,8 @@ class MADDPG(Algorithm):
     def critic_heads(self, critic: CriticEnsemble, obs: Sequence[Tensor], joint: Tensor) -> Tensor:
         """``Q_i(x, joint[i])`` of every critic head and role: ``[heads, N, B]``."""
         state = torch.cat(list(obs), dim=1)
+        if self.action_norm is not None:
+            joint = self.action_norm(joint)
         members = self.heads * self.n
         inputs = torch.cat([state.expand(members, -1, -1), joint.repeat(self.heads, 1, 1)], dim=2)
         return critic(inputs).view(self.heads, self.n, -1)
@@ -339,6 +348,8 @@ class MADDPG(Algorithm):
         return batch.reward + discount * not_done * q_next
 
     def critic_update(self, batch: Batch) -> dict[str, Tensor]:
+        if self.action_norm is not None:
+            self.action_norm.update(torch.cat(list(batch.act), dim=1))
         q = self.critic_heads(self.critic, batch.obs, self.joint_actions([batch.act] * self.n))
         target = self.critic_target(batch).T.expand_as(q)  # [heads, N, B]
         if self.cfg.critic.loss == CriticLoss.huber:
@@ -444,6 +455,7 @@ class MADDPG(Algorithm):
             "critic_opt": self.critic_opt.state_dict(),
             "exploration": self.exploration.state_dict(),
             "obs_norm": None if self.obs_normalizer is None else self.obs_normalizer.state_dict(),
+            "action_norm": None if self.action_norm is None else self.action_norm.state_dict(),
             "target_noise_rng": self.target_noise_rng.get_state(),
             "updates": self.updates,
             "env_steps": self.env_steps,
@@ -461,6 +473,12 @@ class MADDPG(Algorithm):
             if state.get("obs_norm") is None:
                 raise ValueError("checkpoint has no observation statistics but algo.obs_norm=true")
             self.obs_normalizer.load_state_dict(state["obs_norm"])
+        if self.action_norm is not None:
+            if state.get("action_norm") is None:
+                raise ValueError(
+                    "checkpoint has no action statistics but algo.critic.action_norm_rate > 0"
+                )
+            self.action_norm.load_state_dict(state["action_norm"])
         if "target_noise_rng" in state:  # absent in checkpoints from before TD3 smoothing
             self.target_noise_rng.set_state(state["target_noise_rng"])
         self.updates = int(state["updates"])

@@ -27,12 +27,22 @@ algo:
   exploration:
     std_final: 0.3
     room_floor: 0.1
+  # Peers at their current policies in each actor update, not at their stored actions: a
+  # follower best-responds to its peers as the level's Nash game defines, not to their
+  # exploration noise, which the bound at q = 0 clips one-sidedly (a firm at a = -1 is
+  # stored at q = 2.6 on average). [0,1,2,2,2] s0: 67.9% -> 12.3%, [0,1,1,2,2] 36.9% -> 2.0%,
+  # [0,1,2,2] 6.6% -> 1.3%. docs/market-hierarchies.md section 15.
+  peer_actions: policy
+  critic:
+    # Standardised action inputs: a bottom firm's critic fitted its own action's effect last
+    # (dQ/da -0.011 against the true -0.040 at [0,1,2,2,2]'s end; with it -0.010 against
+    # -0.017), and its policy sat 6-8% above its best response. docs section 15.
+    action_norm_rate: 0.01
 
-# Recent data only (64 rollouts of 64 copies, ~1000 updates): a follower's actor update takes
-# its peers' actions from the buffer, and with a buffer holding the whole run it best-responds
-# to stale peers (measured: stored peer slope -0.19 against the current -0.30, followers'
-# slopes 20% too steep, leader +10%). With m peers a follower's response has gain (m-1)/2 on
-# them, so lag stops converging from three peers on.
+# Recent data only (64 rollouts of 64 copies, ~1000 updates). Measured with peers from the
+# buffer (before peer_actions=policy): with a buffer holding the whole run a follower
+# best-responded to stale peers (stored peer slope -0.19 against the current -0.30,
+# followers' slopes 20% too steep, leader +10%). Not re-measured with peers at their policies.
 buffer_size: 4096
 
 # Step rule: 40k env steps for two firms, +10k per further firm (each adds a peer or a level
