@@ -128,3 +128,14 @@ def test_stackelberg_exact_takes_any_alpha_schedule(compose, schedule):
     assert cfg.schedule.alpha_max == 1.0
     if schedule == "static":
         assert cfg.schedule.alpha == 1.0
+
+
+def test_stackelberg_exact_settings_of_section_15(compose):
+    """Peers at their policies and standardised critic actions (docs/market-hierarchies.md 15),
+    both off outside the experiment."""
+    cfg = compose(["+experiment=stackelberg_exact"])
+    assert cfg.algo.peer_actions == "policy"
+    assert cfg.algo.critic.action_norm_rate == 0.01
+    plain = compose(["algo=smarl"])
+    assert plain.algo.peer_actions == "buffer"
+    assert plain.algo.critic.action_norm_rate == 0.0

@@ -8,7 +8,8 @@ MADDPG plus three Stackelberg parts:
 2. **Response cascade** (SPEC 3.3): in agent ``i``'s actor update, every follower's action is
    recomputed level by level below ``i`` with ``a_i`` live in its inputs: ``a_F = a_F(a_i)``.
 3. **Follower gradient** (eq. 3.6, 3.7, 4.2, 4.3): with leaders' and peers' actions from the
-   buffer,
+   buffer (SPEC 3.3; ``algo.peer_actions=policy``: peers at their current policies instead,
+   MADDPG's ``update_context``),
 
        g_p = grad_theta_i [-mean Q_i(x, a_L, a_i, stop_grad(a_F))]      (the MADDPG term)
        g_f = grad_theta_i [-mean Q_i(x, a_L, stop_grad(a_i), a_F(a_i))] (sum_j dQ_i/da_j da_j/da_i)
