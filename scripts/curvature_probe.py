@@ -35,6 +35,7 @@ from typing import Any
 import torch
 
 from smarl.nets import Actor, mlp
+from smarl.normalization import ActionStandardizer
 
 X_LEADER, X_MIDDLE = 0.5, 0.25  # the closed form's shares of a leader and its middle firm
 SPREAD_LEADER, SPREAD_FLOOR = 0.3, 0.1  # room-scaled exploration: max(0.3 (1 - |a|), 0.1)
@@ -294,6 +295,7 @@ def learner(
     critic_updates: int = 1,
     kind: str = "tanh",
     affine: bool = False,
+    action_norm_rate: float = 0.0,
 ) -> list[tuple[int, float, float, float, float]]:
     """One bottom firm's actor *and* critic learning together against fixed leaders (means at
     ``x_leader``, ``x_middle``, room-scaled spreads) and ``n - 1`` peers at their exact
@@ -302,13 +304,19 @@ def learner(
     gradient clip 0.5, penalty ``reg``, as ``+experiment=stackelberg_exact`` trains a bottom firm
     (``tanh_floor``: see :func:`squash`; ``critic_updates`` critic steps before each actor
     step, the last batch shared; ``kind``/``affine``: see :class:`ProbeActor`, where the clip
-    passes the actor's gradient straight through and penalises only ``|pre| - 1 > 0``).
+    passes the actor's gradient straight through and penalises only ``|pre| - 1 > 0``;
+    ``action_norm_rate``: the critic sees standardised actions, ``algo.critic.action_norm_rate``).
     Every ``report_every`` rows: (rows, the policy's share, slope and curvature along the
     middle firm's share, the critic argmax's curvature)."""
     torch.manual_seed(seed)
     g = torch.Generator().manual_seed(seed)
     actor = learner_actor(kind, affine)
     critic = mlp(2 + n, [64, 64], 1, "silu")
+    norm = ActionStandardizer(2 + n, action_norm_rate) if action_norm_rate > 0 else None
+
+    def q(actions: torch.Tensor) -> torch.Tensor:
+        return critic(actions if norm is None else norm(actions))
+
     total_updates = rows // 64 * 16
     (opt_a, decay_a), (opt_c, decay_c) = adam(actor, total_updates), adam(critic, total_updates)
     buffer = torch.empty(0, 2 + n)
@@ -327,17 +335,19 @@ def learner(
                 batch = buffer[torch.randint(0, len(buffer), (256,), generator=g)]
                 x = share_of(batch)
                 reward = 8 * x[:, 2:3] * (1 - x.sum(1, keepdim=True))
-                descend(opt_c, (critic(batch) - reward).pow(2).mean(), critic)
+                if norm is not None:
+                    norm.update(batch)
+                descend(opt_c, (q(batch) - reward).pow(2).mean(), critic)
             pre = actor.net(torch.cat([torch.ones(256, 1), batch[:, :2]], 1))
             joint = torch.cat([batch[:, :2], squash(pre, tanh_floor, kind), batch[:, 3:]], 1)
             excess = pre if kind == "tanh" else (pre.abs() - 1).clamp_min(0)
-            descend(opt_a, -critic(joint).mean() + reg * excess.pow(2).mean(), actor)
+            descend(opt_a, -q(joint).mean() + reg * excess.pow(2).mean(), actor)
             decay_a.step()
             decay_c.step()
         done = (rollout + 1) * 64
         if done % report_every == 0:
             pol = along_middle(actor_response(actor, x_leader, x_middle))
-            arg = along_middle(critic_response(critic, n, x_leader, x_middle))
+            arg = along_middle(critic_response(q, n, x_leader, x_middle))
             out.append((done, *pol, arg[2]))
     return out
 
@@ -369,6 +379,7 @@ def main() -> None:
             p.add_argument("--critic-updates", type=int, default=1)
             p.add_argument("--squash", choices=["tanh", "clip"], default="tanh")
             p.add_argument("--affine", action="store_true")
+            p.add_argument("--action-norm-rate", type=float, default=0.0)
     args = parser.parse_args()
     if args.mode == "slope":
         slope_table()
@@ -399,6 +410,7 @@ def main() -> None:
                     args.critic_updates,
                     args.squash,
                     args.affine,
+                    args.action_norm_rate,
                 )
                 for done, *policy, argmax in found:
                     label = (

@@ -57,14 +57,22 @@ STRUCTURES = {
     "2-leaders-2-followers": "[0,0,1,1]",
     "tree-0112": "[0,1,1,2]",
     "tree-0122": "[0,1,2,2]",
+    "3-leaders-1-follower": "[0,0,0,1]",
+    "2-leaders-chain": "[0,0,1,2]",
+    "3-leaders-2-followers": "[0,0,0,1,1]",
+    "2-leaders-3-followers": "[0,0,1,1,1]",
+    "tree-01122": "[0,1,1,2,2]",
+    "tree-01222": "[0,1,2,2,2]",
 }
 
 
-# Not yet within 5% (issue 14 open): at seed 0 (the seed these run) with SiLU critics
-# [0,1,2,3] measured 6.4%, [0,1,2,2] 6.6% and [0,1,1,1,1] 8.0% (results/market/exact/table.md;
-# a leader's optimum moves 5-8x its followers' errors, docs/market-hierarchies.md sec. 8, 9).
-# They are held to 10% so that a regression still fails, instead of being expected failures.
-NOT_YET_WITHIN_5 = {"[0,1,2,3]": 0.10, "[0,1,2,2]": 0.10, "[0,1,1,1,1]": 0.10}
+# Not yet within 5% (issue 14 open): at seed 0 (the seed these run), with peers at their
+# policies and standardised critic actions, the three-level trees with two or three bottom
+# firms measured [0,1,2,2] 7.1%, [0,1,1,2,2] 9.0% and [0,1,2,2,2] 7.9%
+# (results/market/exact/table.md; their bottom firms' residual curvature steepens the middle
+# firms' responses, docs/market-hierarchies.md 14.1, 15.4). They are held to 10-12% so that a
+# regression still fails, instead of being expected failures.
+NOT_YET_WITHIN_5 = {"[0,1,2,2]": 0.10, "[0,1,1,2,2]": 0.12, "[0,1,2,2,2]": 0.10}
 
 
 @pytest.mark.slow
