@@ -30,13 +30,16 @@ algo:
   # Peers at their current policies in each actor update, not at their stored actions: a
   # follower best-responds to its peers as the level's Nash game defines, not to their
   # exploration noise, which the bound at q = 0 clips one-sidedly (a firm at a = -1 is
-  # stored at q = 2.6 on average). [0,1,2,2,2] s0: 67.9% -> 12.3%, [0,1,1,2,2] 36.9% -> 2.0%,
-  # [0,1,2,2] 6.6% -> 1.3%. docs/market-hierarchies.md section 15.
+  # stored at q = 2.6 on average). This alone, seed 0: [0,1,2,2,2] 67.9% -> 12.3%,
+  # [0,1,1,2,2] 36.9% -> 2.0%, [0,1,2,2] 6.6% -> 1.3%; with action_norm_rate below as well
+  # 7.9%, 8.9%, 7.1% (docs/market-hierarchies.md section 15.4).
   peer_actions: policy
   critic:
     # Standardised action inputs: a bottom firm's critic fitted its own action's effect last
     # (dQ/da -0.011 against the true -0.040 at [0,1,2,2,2]'s end; with it -0.010 against
-    # -0.017), and its policy sat 6-8% above its best response. docs section 15.
+    # -0.017), and its policy sat 6-8% above its best response. Seed 0 against peers alone:
+    # [0,1,2,3] 6.4% -> 1.5%, [0,1,1,1,1] 6.4% -> 0.7%, [0,1,2,2,2] 12.3% -> 7.9%, but
+    # [0,1,1,2,2] 2.0% -> 8.9% and [0,1,2,2] 1.3% -> 7.1%. docs section 15.4.
     action_norm_rate: 0.01
 
 # Recent data only (64 rollouts of 64 copies, ~1000 updates). Measured with peers from the
