@@ -370,7 +370,7 @@ class MADDPG(Algorithm):
         return metrics
 
     def actor_gradients(self, batch: Batch) -> tuple[list[list[Tensor]], dict[str, Tensor]]:
-        """Per-actor gradient of ``-Q_i(x, a_i = mu_i(o_i, a_L), a_-i from the buffer)``
+        """Per-actor gradient of ``-Q_i(x, a_i = mu_i(o_i, a_L), a_-i per update_context)``
         (thesis Alg. 1), before clipping; and the losses."""
         live, preact_penalty = self.live_actions(batch)
         per_member = [
