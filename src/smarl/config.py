@@ -48,6 +48,13 @@ class Activation(str, Enum):
     tanh = "tanh"
 
 
+class CriticHead(str, Enum):
+    """How a critic depends on the joint action (:mod:`smarl.nets`)."""
+
+    mlp = "mlp"  # one MLP of (x, a) (MADDPG, thesis)
+    quadratic = "quadratic"  # c(x) + g(x) . a + a^T H(x) a, c, g, H an MLP of x
+
+
 @dataclass
 class ModelConfig:
     """``algo.model``: the actor and critic networks (:mod:`smarl.nets`)."""
@@ -57,6 +64,10 @@ class ModelConfig:
     activation: Activation = Activation.elu
     # The critics' hidden activation where it should differ from the actors'; null = activation.
     critic_activation: Activation | None = None
+    # mlp: Q(x, a) one MLP; quadratic: second order in the joint action with coefficients an
+    # MLP of the observations (QuadraticCriticEnsemble): exact for one-shot games quadratic
+    # in the actions, such as the market.
+    critic_head: CriticHead = CriticHead.mlp
     # Output layer of the actors from U(-v, v) (DDPG's 3e-3: initial actions near 0);
     # null = PyTorch's default initialisation.
     actor_final_init: float | None = None

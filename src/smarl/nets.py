@@ -100,18 +100,25 @@ class EnsembleLinear(nn.Module):
         return torch.baddbmm(self.bias, x, self.weight)
 
 
+def ensemble_mlp(
+    members: int, in_dim: int, hidden: Sequence[int], out_dim: int, act: str
+) -> nn.Sequential:
+    """:func:`mlp` with ``members`` independent copies: ``[E, B, in]`` -> ``[E, B, out]``."""
+    layers: list[nn.Module] = []
+    for width in hidden:
+        layers += [EnsembleLinear(members, in_dim, width), activation(act)]
+        in_dim = width
+    layers.append(EnsembleLinear(members, in_dim, out_dim))
+    return nn.Sequential(*layers)
+
+
 class CriticEnsemble(nn.Module):
     """``N`` centralized critics ``Q_i(x, a_0, ..., a_N-1)``: ``[N, B, D]`` -> ``[N, B]``."""
 
     def __init__(self, members: int, in_dim: int, hidden: Sequence[int], act: str = "relu") -> None:
         super().__init__()
         self.members = members
-        layers: list[nn.Module] = []
-        for width in hidden:
-            layers += [EnsembleLinear(members, in_dim, width), activation(act)]
-            in_dim = width
-        layers.append(EnsembleLinear(members, in_dim, 1))
-        self.net = nn.Sequential(*layers)
+        self.net = ensemble_mlp(members, in_dim, hidden, 1, act)
 
     def forward(self, x: Tensor) -> Tensor:
         if x.dim() != 3 or x.shape[0] != self.members:
@@ -133,6 +140,42 @@ class CriticEnsemble(nn.Module):
             if p.grad is not None:
                 p.grad.mul_(scale.view(-1, *([1] * (p.grad.dim() - 1))))
         return norms
+
+
+class QuadraticCriticEnsemble(CriticEnsemble):
+    """``N`` critics quadratic in the joint action: ``Q_i(x, a) = c_i(x) + g_i(x) . a +
+    sum_{j<=k} h_i,jk(x) a_j a_k``, with ``c, g, h`` one MLP of the observations
+    (``algo.model.critic_head=quadratic``).
+
+    A second-order model of each critic in the actions, as NAF's advantage is (Gu et al. 2016),
+    without NAF's negative-definite constraint: in a game a critic's curvature in the *other*
+    agents' actions can have either sign. For a one-shot game whose payoffs are quadratic in
+    the actions (the market of SPEC 5.1) it is the reward's own function class, so the critic's
+    argmax responds linearly to its leaders' actions, as the closed form's does.
+    """
+
+    def __init__(
+        self, members: int, obs_dim: int, act_dim: int, hidden: Sequence[int], act: str = "relu"
+    ) -> None:
+        nn.Module.__init__(self)
+        self.members = members
+        self.obs_dim = obs_dim
+        rows, cols = torch.triu_indices(act_dim, act_dim)
+        self.register_buffer("pair_rows", rows, persistent=False)
+        self.register_buffer("pair_cols", cols, persistent=False)
+        n_coef = 1 + act_dim + len(rows)  # constant, linear, upper-triangular products
+        self.net = ensemble_mlp(members, obs_dim, hidden, n_coef, act)
+
+    def forward(self, x: Tensor) -> Tensor:
+        if x.dim() != 3 or x.shape[0] != self.members:
+            raise ValueError(
+                f"QuadraticCriticEnsemble expects [{self.members}, B, D] inputs, "
+                f"got {tuple(x.shape)}"
+            )
+        obs, a = x[..., : self.obs_dim], x[..., self.obs_dim :]
+        products = a[..., self.pair_rows] * a[..., self.pair_cols]
+        features = torch.cat([torch.ones_like(a[..., :1]), a, products], dim=-1)
+        return (self.net(obs) * features).sum(-1)
 
 
 @torch.no_grad()

@@ -25,10 +25,10 @@ from torch.nn import functional as F
 
 from smarl.algos.base import Algorithm, TrainContext
 from smarl.buffer import Batch
-from smarl.config import AlgoConfig, ConfigError, CriticLoss, PeerActions
+from smarl.config import AlgoConfig, ConfigError, CriticHead, CriticLoss, PeerActions
 from smarl.exploration import Exploration, ExplorationSetup, make_exploration
 from smarl.hierarchy import Hierarchy
-from smarl.nets import Actor, CriticEnsemble, polyak_update_
+from smarl.nets import Actor, CriticEnsemble, QuadraticCriticEnsemble, polyak_update_
 from smarl.normalization import ActionStandardizer, ObservationNormalizer
 from smarl.registry import ALGOS
 
@@ -83,9 +83,18 @@ class MADDPG(Algorithm):
         critic_in = sum(spec.obs_dims) + sum(spec.act_dims)
         self.heads = 2 if cfg.critic.twin else 1  # critics per role; member h * N + i
         critic_activation = cfg.model.critic_activation or cfg.model.activation
-        self.critic = CriticEnsemble(
-            self.heads * self.n, critic_in, cfg.model.critic_hidden, critic_activation
-        ).to(self.device)
+        if CriticHead(cfg.model.critic_head) is CriticHead.quadratic:
+            self.critic: CriticEnsemble = QuadraticCriticEnsemble(
+                self.heads * self.n,
+                sum(spec.obs_dims),
+                sum(spec.act_dims),
+                cfg.model.critic_hidden,
+                critic_activation,
+            ).to(self.device)
+        else:
+            self.critic = CriticEnsemble(
+                self.heads * self.n, critic_in, cfg.model.critic_hidden, critic_activation
+            ).to(self.device)
         self.target_actors = copy.deepcopy(self.actors).requires_grad_(False)
         self.target_critic = copy.deepcopy(self.critic).requires_grad_(False)
         # Adam is elementwise: one optimiser over all actors equals one optimiser per actor.
