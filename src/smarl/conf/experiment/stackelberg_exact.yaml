@@ -18,6 +18,16 @@ algo:
   # seed 0 at 13.5%. docs/market-hierarchies.md section 9.
   model:
     critic_activation: silu
+    # Critics second order in the joint action (smarl.nets.QuadraticCriticEnsemble): the
+    # market's reward is quadratic in the actions, so the critics hold it exactly (partials
+    # right to 1e-3 at the end of [0,1,2,3] s1; the bottom firm's argmax straight, curvature
+    # 0.02 against 0.1-0.2 for the SiLU MLP). docs/market-hierarchies.md section 16.
+    critic_head: quadratic
+  # A tenth of MADDPG's pre-activation penalty: with 1e-3 an actor stops off its critic's
+  # argmax by 2 reg pre / (kappa tanh'(pre)), +2.3% in level and 3% flat in slope for a
+  # bottom firm at a = -0.875 (kappa = -4). With peers from the buffer, 1e-4 let followers
+  # collapse to q = 0 (section 10.1); with peers at their policies none did (section 16).
+  actor_preact_reg: 1.0e-4
   # Room-scaled exploration: std max(0.3 (1 - |a|), 0.1) at a constant sigma 0.3. A leader in
   # the middle of the box (a = 0: every single leader) varies its commitment 3x as widely as
   # with the default 0.3 -> 0.1, so its followers' response slopes, on which its exact
