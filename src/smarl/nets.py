@@ -120,11 +120,14 @@ class CriticEnsemble(nn.Module):
         self.members = members
         self.net = ensemble_mlp(members, in_dim, hidden, 1, act)
 
-    def forward(self, x: Tensor) -> Tensor:
+    def check_input(self, x: Tensor) -> None:
         if x.dim() != 3 or x.shape[0] != self.members:
             raise ValueError(
-                f"CriticEnsemble expects [{self.members}, B, D] inputs, got {tuple(x.shape)}"
+                f"{type(self).__name__} expects [{self.members}, B, D] inputs, got {tuple(x.shape)}"
             )
+
+    def forward(self, x: Tensor) -> Tensor:
+        self.check_input(x)
         return self.net(x).squeeze(-1)
 
     def member_grad_norms(self) -> Tensor:
@@ -157,7 +160,7 @@ class QuadraticCriticEnsemble(CriticEnsemble):
     def __init__(
         self, members: int, obs_dim: int, act_dim: int, hidden: Sequence[int], act: str = "relu"
     ) -> None:
-        nn.Module.__init__(self)
+        nn.Module.__init__(self)  # not CriticEnsemble's: its MLP of (x, a) is not wanted here
         self.members = members
         self.obs_dim = obs_dim
         rows, cols = torch.triu_indices(act_dim, act_dim)
@@ -167,11 +170,7 @@ class QuadraticCriticEnsemble(CriticEnsemble):
         self.net = ensemble_mlp(members, obs_dim, hidden, n_coef, act)
 
     def forward(self, x: Tensor) -> Tensor:
-        if x.dim() != 3 or x.shape[0] != self.members:
-            raise ValueError(
-                f"QuadraticCriticEnsemble expects [{self.members}, B, D] inputs, "
-                f"got {tuple(x.shape)}"
-            )
+        self.check_input(x)
         obs, a = x[..., : self.obs_dim], x[..., self.obs_dim :]
         products = a[..., self.pair_rows] * a[..., self.pair_cols]
         features = torch.cat([torch.ones_like(a[..., :1]), a, products], dim=-1)

@@ -80,21 +80,17 @@ class MADDPG(Algorithm):
         # each actor's parameters, listed once: the update's gradient plumbing walks them
         # every step (load_state_dict copies into these tensors, so the lists stay valid)
         self.actor_params = [list(actor.parameters()) for actor in self.actors]
-        critic_in = sum(spec.obs_dims) + sum(spec.act_dims)
         self.heads = 2 if cfg.critic.twin else 1  # critics per role; member h * N + i
+        members, obs_dim, act_dim = self.heads * self.n, sum(spec.obs_dims), sum(spec.act_dims)
+        hidden = cfg.model.critic_hidden
         critic_activation = cfg.model.critic_activation or cfg.model.activation
         if CriticHead(cfg.model.critic_head) is CriticHead.quadratic:
-            self.critic: CriticEnsemble = QuadraticCriticEnsemble(
-                self.heads * self.n,
-                sum(spec.obs_dims),
-                sum(spec.act_dims),
-                cfg.model.critic_hidden,
-                critic_activation,
-            ).to(self.device)
+            critic: CriticEnsemble = QuadraticCriticEnsemble(
+                members, obs_dim, act_dim, hidden, critic_activation
+            )
         else:
-            self.critic = CriticEnsemble(
-                self.heads * self.n, critic_in, cfg.model.critic_hidden, critic_activation
-            ).to(self.device)
+            critic = CriticEnsemble(members, obs_dim + act_dim, hidden, critic_activation)
+        self.critic = critic.to(self.device)
         self.target_actors = copy.deepcopy(self.actors).requires_grad_(False)
         self.target_critic = copy.deepcopy(self.critic).requires_grad_(False)
         # Adam is elementwise: one optimiser over all actors equals one optimiser per actor.
