@@ -130,17 +130,19 @@ def test_stackelberg_exact_takes_any_alpha_schedule(compose, schedule):
         assert cfg.schedule.alpha == 1.0
 
 
-def test_stackelberg_exact_settings_of_sections_15_and_16(compose):
+def test_stackelberg_exact_settings_of_sections_15_to_17(compose):
     """Peers at their policies, standardised critic actions (docs/market-hierarchies.md 15),
-    quadratic critics and a tenth of the pre-activation penalty (16); all off outside the
-    experiment."""
+    quadratic critics and a tenth of the pre-activation penalty (16), clipped actor outputs
+    (17); all off outside the experiment."""
     cfg = compose(["+experiment=stackelberg_exact"])
     assert cfg.algo.peer_actions == "policy"
     assert cfg.algo.critic.action_norm_rate == 0.01
     assert cfg.algo.model.critic_head == "quadratic"
     assert cfg.algo.actor_preact_reg == 1e-4
+    assert cfg.algo.model.actor_squash == "clip"
     plain = compose(["algo=smarl"])
     assert plain.algo.peer_actions == "buffer"
     assert plain.algo.critic.action_norm_rate == 0.0
     assert plain.algo.model.critic_head == "mlp"
     assert plain.algo.actor_preact_reg == 1e-3
+    assert plain.algo.model.actor_squash == "tanh"

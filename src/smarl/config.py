@@ -55,6 +55,13 @@ class CriticHead(str, Enum):
     quadratic = "quadratic"  # c(x) + g(x) . a + a^T H(x) a, c, g, H an MLP of x
 
 
+class ActorSquash(str, Enum):
+    """How an actor maps its last layer into the action box (:class:`smarl.nets.Actor`)."""
+
+    tanh = "tanh"  # DDPG, the thesis
+    clip = "clip"  # clamp(pre, -1, 1): the identity inside the box
+
+
 @dataclass
 class ModelConfig:
     """``algo.model``: the actor and critic networks (:mod:`smarl.nets`)."""
@@ -68,6 +75,9 @@ class ModelConfig:
     # MLP of the observations (QuadraticCriticEnsemble): exact for one-shot games quadratic
     # in the actions, such as the market.
     critic_head: CriticHead = CriticHead.mlp
+    # tanh: a = tanh(pre); clip: a = clamp(pre, -1, 1), so that an affine response needs no
+    # bent pre-activation (smarl.nets.Actor).
+    actor_squash: ActorSquash = ActorSquash.tanh
     # Output layer of the actors from U(-v, v) (DDPG's 3e-3: initial actions near 0);
     # null = PyTorch's default initialisation.
     actor_final_init: float | None = None

@@ -44,8 +44,21 @@ def mlp(in_dim: int, hidden: Sequence[int], out_dim: int, act: str = "relu") -> 
     return nn.Sequential(*layers)
 
 
+def clip(pre: Tensor) -> Tensor:
+    return pre.clamp(-1.0, 1.0)
+
+
+SQUASHES = {"tanh": torch.tanh, "clip": clip}
+
+
 class Actor(nn.Module):
-    """Deterministic policy ``mu_i(o_i, a_L(i))`` with a tanh output in [-1, 1].
+    """Deterministic policy ``mu_i(o_i, a_L(i)) = squash(net(o_i, a_L(i)))`` in [-1, 1].
+
+    ``squash`` is ``tanh`` (DDPG, the thesis) or ``clip``, ``clamp(pre, -1, 1)``: the identity
+    inside the box, so that a response affine in the leaders' actions is an affine
+    pre-activation, where tanh needs ``atanh`` of it (steeply bent near the bounds, where small
+    firms sit). Outside the box ``clip`` passes no gradient; the pre-activation penalty
+    (``algo.actor_preact_reg``) pulls it back.
 
     ``final_init`` > 0 draws the output layer's weights and biases from
     ``U(-final_init, final_init)`` (DDPG, Lillicrap et al. 2016, sec. 7: 3e-3, so that the
@@ -59,8 +72,15 @@ class Actor(nn.Module):
         hidden: Sequence[int],
         act: str = "relu",
         final_init: float | None = None,
+        squash: str = "tanh",
     ) -> None:
         super().__init__()
+        try:
+            self.squash = SQUASHES[squash]
+        except KeyError:
+            raise ValueError(
+                f"unknown actor squash {squash!r}; valid: {', '.join(SQUASHES)}"
+            ) from None
         self.net = mlp(in_dim, hidden, act_dim, act)
         if final_init is not None:
             if final_init <= 0:
@@ -70,7 +90,7 @@ class Actor(nn.Module):
             nn.init.uniform_(output.bias, -final_init, final_init)
 
     def forward(self, x: Tensor) -> Tensor:
-        return torch.tanh(self.net(x))
+        return self.squash(self.net(x))
 
     def frozen(self, x: Tensor) -> Tensor:
         """The same policy with its parameters held constant: gradients reach ``x`` only.
@@ -84,7 +104,7 @@ class Actor(nn.Module):
                 x = F.linear(x, layer.weight.detach(), layer.bias.detach())
             else:
                 x = layer(x)
-        return torch.tanh(x)
+        return self.squash(x)
 
 
 class EnsembleLinear(nn.Module):

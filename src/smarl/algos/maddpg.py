@@ -25,7 +25,14 @@ from torch.nn import functional as F
 
 from smarl.algos.base import Algorithm, TrainContext
 from smarl.buffer import Batch
-from smarl.config import AlgoConfig, ConfigError, CriticHead, CriticLoss, PeerActions
+from smarl.config import (
+    ActorSquash,
+    AlgoConfig,
+    ConfigError,
+    CriticHead,
+    CriticLoss,
+    PeerActions,
+)
 from smarl.exploration import Exploration, ExplorationSetup, make_exploration
 from smarl.hierarchy import Hierarchy
 from smarl.nets import Actor, CriticEnsemble, QuadraticCriticEnsemble, polyak_update_
@@ -74,6 +81,7 @@ class MADDPG(Algorithm):
                 cfg.model.actor_hidden,
                 cfg.model.activation,
                 cfg.model.actor_final_init,
+                ActorSquash(cfg.model.actor_squash).value,
             )
             for i in range(self.n)
         ).to(self.device)
@@ -266,7 +274,8 @@ class MADDPG(Algorithm):
             self.actors[i].net(self.hierarchy.policy_input(i, batch.obs[i], batch.act))
             for i in range(self.n)
         ]
-        return [torch.tanh(p) for p in pre], torch.stack([p.pow(2).mean() for p in pre])
+        actions = [actor.squash(p) for actor, p in zip(self.actors, pre, strict=True)]
+        return actions, torch.stack([p.pow(2).mean() for p in pre])
 
     def target_actions(self, next_obs: list[Tensor]) -> list[Tensor]:
         """Target policies' actions at ``x'``, level by level (SPEC 3.2; flat for MADDPG).

@@ -23,6 +23,12 @@ algo:
     # right to 1e-3 at the end of [0,1,2,3] s1; the bottom firm's argmax straight, curvature
     # 0.02 against 0.1-0.2 for the SiLU MLP). docs/market-hierarchies.md section 16.
     critic_head: quadratic
+    # Clipped, not tanh, actor outputs: a follower's best response is affine in its leaders'
+    # actions, and with tanh its pre-activation must be atanh of that, bent most near the
+    # bounds where the small firms sit (the 4-level chain's firms sat 6-10% off with it).
+    # With clip an affine pre-activation is exact. [0,1,2,3] s0 10.4% -> 2.8%,
+    # [0,1,1,2,2] s0 5.9% -> 2.9%. docs/market-hierarchies.md section 17.
+    actor_squash: clip
   # A tenth of MADDPG's pre-activation penalty: with 1e-3 an actor stops off its critic's
   # argmax by 2 reg pre / (kappa tanh'(pre)), +2.3% in level and 3% flat in slope for a
   # bottom firm at a = -0.875 (kappa = -4). With peers from the buffer, 1e-4 let followers
