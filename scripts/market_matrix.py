@@ -7,9 +7,12 @@ Each case is ``+experiment=stackelberg_exact env.levels=[...] env.demand=A env.c
 plus ``--extra`` (e.g. ``algo.follower_scale=alpha_over_m algo.follower_norm=unit`` for the
 thesis's settings), trained in this process, one at a time. After every case the row is
 appended to ``<out>/cases.csv`` (cases already there are skipped, so an interrupted matrix
-continues; several processes may share one ``<out>``) and ``<out>/table.md`` is rewritten:
-worst relative error ``max_k |q_k - q*_k| / q*_k`` over the firms, per structure (columns:
-price x seed). Without ``--structures`` only the table is rewritten from ``cases.csv``.
+continues) and ``<out>/table.md`` is rewritten. Several processes may share one ``<out>``, with
+the same or overlapping case lists: a process claims a case in ``<out>/claims/`` before it runs
+it (a claim whose process is gone is taken over), and rereads ``cases.csv`` before each case.
+The table holds the worst relative error ``max_k |q_k - q*_k| / q*_k`` over the firms, per
+structure (columns: price x seed). Without ``--structures`` only the table is rewritten from
+``cases.csv``.
 """
 
 from __future__ import annotations
@@ -17,6 +20,7 @@ from __future__ import annotations
 import argparse
 import csv
 import json
+import os
 import shutil
 import sys
 import tempfile
@@ -39,6 +43,27 @@ FIELDS = [
 
 def case_key(row: dict[str, str]) -> tuple[str, str, str, str]:
     return (row["structure"], str(float(row["demand"])), str(float(row["cost"])), str(row["seed"]))
+
+
+def claim(claims: Path, key: tuple[str, ...]) -> Path | None:
+    """Claim a case for this process: the claim file's path, or None where a live process
+    holds it. A claim holds the claimant's pid; one whose process is gone is taken over."""
+    claims.mkdir(parents=True, exist_ok=True)
+    path = claims / ("_".join(key).replace(",", "-") + ".claim")
+    for _ in range(2):
+        try:
+            fd = os.open(path, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
+        except FileExistsError:
+            try:
+                os.kill(int(path.read_text() or 0), 0)
+                return None  # its process is alive
+            except (ProcessLookupError, ValueError, FileNotFoundError):
+                path.unlink(missing_ok=True)  # stale: take it over
+                continue
+        with os.fdopen(fd, "w") as f:
+            f.write(str(os.getpid()))
+        return path
+    return None
 
 
 def worst_relative_error(quantities: list[float], target: list[float]) -> float:
@@ -104,14 +129,17 @@ def main() -> None:
     if not args.structures:  # no cases: rewrite the table from cases.csv
         write_table(rows, args.out / "table.md", args.title)
         sys.exit(0)
-    done = {case_key(r) for r in rows}
     for seed in args.seeds:  # seed-major: a full pass over the cases before the next seed
         for price in args.prices:
             demand, cost = (float(x) for x in price.split(","))
             for structure in args.structures:
                 row = {"structure": structure, "demand": demand, "cost": cost, "seed": seed}
-                if case_key({k: str(v) for k, v in row.items()}) in done:
-                    continue
+                key = case_key({k: str(v) for k, v in row.items()})
+                if key in {case_key(r) for r in read_rows(csv_path)}:
+                    continue  # done, here or by another process
+                claimed = claim(args.out / "claims", key)
+                if claimed is None:
+                    continue  # another process is running it
                 overrides = [
                     "+experiment=stackelberg_exact",
                     f"env.levels=[{structure}]",
@@ -146,6 +174,7 @@ def main() -> None:
                     if new:
                         writer.writeheader()
                     writer.writerow(row)
+                claimed.unlink(missing_ok=True)
                 rows = read_rows(csv_path)  # other processes may append to the same file
                 write_table(rows, args.out / "table.md", args.title)
                 print(
