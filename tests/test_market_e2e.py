@@ -66,19 +66,12 @@ STRUCTURES = {
 }
 
 
-# Not yet within 5% (issue 14 open): at seed 0 (the seed these run), with the experiment of
-# docs/market-hierarchies.md section 16 (quadratic critics, penalty 1e-4), the 4-level chain
-# measured 10.4% (7.8% and 10.1% at seeds 1-2: the leader 6% low, firm 1 10% high) and
-# [0,1,1,2,2] 6.0% (results/market/exact/table.md). They are held to 12% and 8% so that a
-# regression still fails, instead of being expected failures.
-NOT_YET_WITHIN_5 = {"[0,1,2,3]": 0.12, "[0,1,1,2,2]": 0.08}
-
-
 @pytest.mark.slow
 @pytest.mark.parametrize("levels", list(STRUCTURES.values()), ids=list(STRUCTURES))
 def test_smarl_exact_finds_stackelberg_other_structures(compose, tmp_path, levels):
     info = learned(compose, tmp_path, ["+experiment=stackelberg_exact", f"env.levels={levels}"])
-    assert_within(info["quantities"], info["stackelberg"], NOT_YET_WITHIN_5.get(levels, 0.05))
+    # seed 0 with clipped actor outputs (docs/market-hierarchies.md 17): 0.1-2.9%
+    assert_within(info["quantities"], info["stackelberg"])
 
 
 @pytest.mark.slow
