@@ -32,7 +32,10 @@ def test_maddpg_reaches_cournot_nash(compose, tmp_path):
 
 
 def test_smarl_exact_finds_stackelberg(compose, tmp_path):
-    info = learned(compose, tmp_path, ["+experiment=stackelberg_exact", "seed=0"])
+    # CI's fast case: half the experiment's 40k steps (0.3% at seeds 0 and 1 with clipped
+    # outputs, docs/market-hierarchies.md 17); the slow tests below run the full step rule.
+    overrides = ["+experiment=stackelberg_exact", "seed=0", "total_steps=20000"]
+    info = learned(compose, tmp_path, overrides)
     assert info["stackelberg"] == [54.0, 27.0]
     assert_within(info["quantities"], info["stackelberg"])
 
