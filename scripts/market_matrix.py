@@ -38,6 +38,9 @@ FIELDS = [
     "stackelberg",
     "wall_s",
     "overrides",
+    # the same, of the target (Polyak-averaged) policies' greedy joint action at the end
+    "worst_rel_err_target",
+    "quantities_target",
 ]
 
 
@@ -77,22 +80,54 @@ def read_rows(path: Path) -> list[dict[str, str]]:
         return list(csv.DictReader(f))
 
 
-def write_table(rows: list[dict[str, str]], path: Path, title: str) -> None:
-    """Markdown: one line per structure, one column per price x seed (prices in the order they
-    were first run, seeds ascending), worst relative error; the README's layout."""
-    prices = list(dict.fromkeys((float(r["demand"]), float(r["cost"])) for r in rows))
-    seeds = sorted({int(r["seed"]) for r in rows})
-    columns = [(a, c, s) for a, c in prices for s in seeds]
+def upgrade_header(path: Path) -> None:
+    """Rewrite ``cases.csv`` with every field of :data:`FIELDS` (empty where a row written
+    before a field existed has none), so that rows of this version can be appended to it."""
+    if not path.exists():
+        return
+    with path.open() as f:
+        header = next(csv.reader(f), [])
+    if header == FIELDS:
+        return
+    rows = read_rows(path)
+    tmp = path.with_suffix(".tmp")
+    with tmp.open("w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=FIELDS, restval="")
+        writer.writeheader()
+        writer.writerows(rows)
+    tmp.replace(path)
+
+
+def target_policy_quantities(run_dir: Path) -> list[float]:
+    """The greedy quantities of the target policies in the run's final checkpoint: the Polyak
+    average of the policy over its last ~1/tau updates, where the online policy (the
+    evaluation's) carries the last updates' tracking noise."""
+    import torch
+
+    from smarl.checkpoint import load_checkpoint, typed_config
+    from smarl.runner import make_algo, make_env
+
+    state = load_checkpoint(max((run_dir / "checkpoints").glob("*.pt")))
+    cfg = typed_config(state["config"])
+    env = make_env(cfg, 1)
+    algo = make_algo(cfg, env)
+    algo.load_state_dict(state["algo"])
+    obs = algo.normalise_obs(env.reset())
+    with torch.no_grad():
+        actions = algo.hierarchy.cascade(lambda j, x: algo.target_actors[j](x), obs)
+    return [round(float(q), 4) for q in env.quantities(actions)[0]]
+
+
+def markdown_table(
+    rows: list[dict[str, str]], field: str, columns: list[tuple[float, float, int]]
+) -> list[str]:
+    """One line per structure, one column per (demand, cost, seed), ``field`` as a percentage."""
     cells: dict[str, dict[tuple[float, float, int], float]] = {}
     for r in rows:
-        key = (float(r["demand"]), float(r["cost"]), int(r["seed"]))
-        cells.setdefault(r["structure"], {})[key] = float(r["worst_rel_err"])
+        if r.get(field):
+            key = (float(r["demand"]), float(r["cost"]), int(r["seed"]))
+            cells.setdefault(r["structure"], {})[key] = float(r[field])
     lines = [
-        f"# {title}",
-        "",
-        "Worst relative error over the firms, `max_k |q_k - q*_k| / q*_k`, of the greedy "
-        "quantities against the closed form (SPEC 5.1). Bold: above 5%. `-`: not run.",
-        "",
         "| structure | firms | " + " | ".join(f"{a:g}, {c:g}: s{s}" for a, c, s in columns) + " |",
         "|---|---|" + "---|" * len(columns),
     ]
@@ -105,8 +140,35 @@ def write_table(rows: list[dict[str, str]], path: Path, title: str) -> None:
             )
         firms = len(structure.split(","))
         lines.append(f"| [{structure}] | {firms} | " + " | ".join(values) + " |")
-    passed = sum(float(r["worst_rel_err"]) <= 0.05 for r in rows)
-    lines += ["", f"{passed} of {len(rows)} cells within 5%."]
+    within = [float(r[field]) <= 0.05 for r in rows if r.get(field)]
+    return [*lines, "", f"{sum(within)} of {len(within)} cells within 5%."]
+
+
+def write_table(rows: list[dict[str, str]], path: Path, title: str) -> None:
+    """Markdown: one line per structure, one column per price x seed (prices in the order they
+    were first run, seeds ascending), worst relative error; the README's layout. A second
+    table holds the target policies' error where the rows have it."""
+    prices = list(dict.fromkeys((float(r["demand"]), float(r["cost"])) for r in rows))
+    seeds = sorted({int(r["seed"]) for r in rows})
+    columns = [(a, c, s) for a, c in prices for s in seeds]
+    lines = [
+        f"# {title}",
+        "",
+        "Worst relative error over the firms, `max_k |q_k - q*_k| / q*_k`, of the greedy "
+        "quantities against the closed form (SPEC 5.1). Bold: above 5%. `-`: not run.",
+        "",
+        *markdown_table(rows, "worst_rel_err", columns),
+    ]
+    if any(r.get("worst_rel_err_target") for r in rows):
+        lines += [
+            "",
+            "## The target policies",
+            "",
+            "The same error of the target (Polyak-averaged, `algo.tau`) policies' greedy joint "
+            "action in the final checkpoint, for the cases run since it is recorded.",
+            "",
+            *markdown_table(rows, "worst_rel_err_target", columns),
+        ]
     path.write_text("\n".join(lines) + "\n")
 
 
@@ -155,6 +217,7 @@ def main() -> None:
                 start = time.perf_counter()
                 try:
                     summary = train(cfg, run_dir)
+                    target_quantities = target_policy_quantities(run_dir)
                 finally:
                     shutil.rmtree(run_dir, ignore_errors=True)
                 info = summary["eval"]["info"]
@@ -167,7 +230,12 @@ def main() -> None:
                     stackelberg=json.dumps(info["stackelberg"]),
                     wall_s=round(time.perf_counter() - start, 1),
                     overrides=" ".join(overrides),
+                    worst_rel_err_target=round(
+                        worst_relative_error(target_quantities, info["stackelberg"]), 5
+                    ),
+                    quantities_target=json.dumps(target_quantities),
                 )
+                upgrade_header(csv_path)
                 new = not csv_path.exists()
                 with csv_path.open("a", newline="") as f:
                     writer = csv.DictWriter(f, fieldnames=FIELDS)

@@ -30,3 +30,32 @@ def test_a_live_claim_is_respected_and_a_stale_one_taken_over(tmp_path: Path) ->
     taken = matrix.claim(claims, KEY)
     assert taken == mine and taken.read_text() == str(os.getpid())
     assert matrix.claim(claims, ("0,1", "60.0", "20.0", "1")) is not None  # another case
+
+
+def test_old_cases_gain_the_new_fields_and_the_target_table(tmp_path: Path) -> None:
+    old = matrix.FIELDS[: matrix.FIELDS.index("worst_rel_err_target")]
+    path = tmp_path / "cases.csv"
+    path.write_text(",".join(old) + "\n" + '"0,1",120.0,12.0,0,40000,0.01,"[1]","[1]",1.0,x\n')
+    matrix.upgrade_header(path)
+    (row,) = matrix.read_rows(path)
+    assert path.read_text().splitlines()[0] == ",".join(matrix.FIELDS)
+    assert row["worst_rel_err"] == "0.01" and row["worst_rel_err_target"] == ""
+    table = tmp_path / "table.md"
+    matrix.write_table([row], table, "t")
+    assert "target policies" not in table.read_text()
+    matrix.write_table([{**row, "worst_rel_err_target": "0.07"}], table, "t")
+    assert "## The target policies" in table.read_text() and "**7.0%**" in table.read_text()
+
+
+def test_target_policy_quantities_read_the_final_checkpoint(compose, tmp_path: Path) -> None:
+    from smarl.runner import train
+
+    base = ["+experiment=stackelberg_exact", "env.levels=[0,1]", "total_steps=1024", "warmup_steps=256"]
+    base += ["progress=false", "eval_interval=0"]
+    # tau = 1: the target policies are the online ones, whose quantities the evaluation reports
+    summary = train(compose([*base, "algo.tau=1.0"]), tmp_path / "copy")
+    online = summary["eval"]["info"]["quantities"]
+    assert matrix.target_policy_quantities(tmp_path / "copy") == online
+    summary = train(compose([*base, "algo.tau=0.01"]), tmp_path / "averaged")
+    averaged = matrix.target_policy_quantities(tmp_path / "averaged")
+    assert averaged != summary["eval"]["info"]["quantities"]
