@@ -50,8 +50,8 @@ def test_old_cases_gain_the_new_fields_and_the_target_table(tmp_path: Path) -> N
 def test_target_policy_quantities_read_the_final_checkpoint(compose, tmp_path: Path) -> None:
     from smarl.runner import train
 
-    base = ["+experiment=stackelberg_exact", "env.levels=[0,1]", "total_steps=1024", "warmup_steps=256"]
-    base += ["progress=false", "eval_interval=0"]
+    base = ["+experiment=stackelberg_exact", "env.levels=[0,1]", "progress=false"]
+    base += ["total_steps=1024", "warmup_steps=256", "eval_interval=0"]
     # tau = 1: the target policies are the online ones, whose quantities the evaluation reports
     summary = train(compose([*base, "algo.tau=1.0"]), tmp_path / "copy")
     online = summary["eval"]["info"]["quantities"]
