@@ -104,10 +104,11 @@ def target_policy_quantities(run_dir: Path) -> list[float]:
     evaluation's) carries the last updates' tracking noise."""
     import torch
 
-    from smarl.checkpoint import load_checkpoint, typed_config
+    from smarl.checkpoint import typed_config
+    from smarl.evaluate import find_checkpoint
     from smarl.runner import make_algo, make_env
 
-    state = load_checkpoint(max((run_dir / "checkpoints").glob("*.pt")))
+    _, state = find_checkpoint(run_dir)  # the newest that verifies
     cfg = typed_config(state["config"])
     env = make_env(cfg, 1)
     algo = make_algo(cfg, env)
