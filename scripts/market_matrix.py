@@ -41,7 +41,20 @@ FIELDS = [
     # the same, of the target (Polyak-averaged) policies' greedy joint action at the end
     "worst_rel_err_target",
     "quantities_target",
+    # where it ran: floats differ between CPU kernels (AVX2 / AVX-512), so a seed fixes a run
+    # on one kind of machine only; and the load, which the wall time depends on
+    "machine",
 ]
+
+
+def machine() -> str:
+    """``torch <version> <cpu capability>, <cores> cores, load <1-min load average>``."""
+    import torch
+
+    return (
+        f"torch {torch.__version__} {torch.backends.cpu.get_cpu_capability()}, "
+        f"{os.cpu_count()} cores, load {os.getloadavg()[0]:.1f}"
+    )
 
 
 def case_key(row: dict[str, str]) -> tuple[str, str, str, str]:
@@ -215,6 +228,7 @@ def main() -> None:
                 ]
                 cfg = compose(overrides)
                 run_dir = Path(tempfile.mkdtemp(prefix="market_matrix_"))
+                where = machine()  # the load before this run adds to it
                 start = time.perf_counter()
                 try:
                     summary = train(cfg, run_dir)
@@ -235,6 +249,7 @@ def main() -> None:
                         worst_relative_error(target_quantities, info["stackelberg"]), 5
                     ),
                     quantities_target=json.dumps(target_quantities),
+                    machine=where,
                 )
                 upgrade_header(csv_path)
                 new = not csv_path.exists()
