@@ -59,3 +59,11 @@ def test_target_policy_quantities_read_the_final_checkpoint(compose, tmp_path: P
     summary = train(compose([*base, "algo.tau=0.01"]), tmp_path / "averaged")
     averaged = matrix.target_policy_quantities(tmp_path / "averaged")
     assert averaged != summary["eval"]["info"]["quantities"]
+
+
+def test_the_machine_is_recorded_with_the_kernels_that_set_the_floats() -> None:
+    import torch
+
+    where = matrix.machine()
+    assert where.startswith(f"torch {torch.__version__} {torch.backends.cpu.get_cpu_capability()}")
+    assert f"{os.cpu_count()} cores, load " in where
