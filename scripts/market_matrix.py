@@ -135,25 +135,30 @@ def target_policy_quantities(run_dir: Path) -> list[float]:
 def markdown_table(
     rows: list[dict[str, str]], field: str, columns: list[tuple[float, float, int]]
 ) -> list[str]:
-    """One line per structure, one column per (demand, cost, seed), ``field`` as a percentage."""
+    """One line per structure (fewest firms first), one column per (demand, cost, seed) and
+    the worst of them, ``field`` as a percentage."""
     cells: dict[str, dict[tuple[float, float, int], float]] = {}
     for r in rows:
         if r.get(field):
             key = (float(r["demand"]), float(r["cost"]), int(r["seed"]))
             cells.setdefault(r["structure"], {})[key] = float(r[field])
     lines = [
-        "| structure | firms | " + " | ".join(f"{a:g}, {c:g}: s{s}" for a, c, s in columns) + " |",
-        "|---|---|" + "---|" * len(columns),
+        "| structure | firms | "
+        + " | ".join(f"{a:g}, {c:g}: s{s}" for a, c, s in columns)
+        + " | worst |",
+        "|---|---|" + "---|" * (len(columns) + 1),
     ]
-    for structure, by_case in cells.items():
-        values = []
-        for column in columns:
-            err = by_case.get(column)
-            values.append(
-                "-" if err is None else (f"**{err:.1%}**" if err > 0.05 else f"{err:.1%}")
-            )
+
+    def percent(err: float | None) -> str:
+        return "-" if err is None else (f"**{err:.1%}**" if err > 0.05 else f"{err:.1%}")
+
+    # by the number of firms, then by levels: the single leaders before the deeper trees
+    for structure in sorted(cells, key=lambda s: (len(s.split(",")), s)):
+        by_case = cells[structure]
+        values = [percent(by_case.get(column)) for column in columns]
         firms = len(structure.split(","))
-        lines.append(f"| [{structure}] | {firms} | " + " | ".join(values) + " |")
+        worst = percent(max(by_case.values()))
+        lines.append(f"| [{structure}] | {firms} | " + " | ".join(values) + f" | {worst} |")
     within = [float(r[field]) <= 0.05 for r in rows if r.get(field)]
     return [*lines, "", f"{sum(within)} of {len(within)} cells within 5%."]
 

@@ -47,6 +47,19 @@ def test_old_cases_gain_the_new_fields_and_the_target_table(tmp_path: Path) -> N
     assert "## The target policies" in table.read_text() and "**7.0%**" in table.read_text()
 
 
+def test_the_table_orders_structures_by_firms_and_gives_each_its_worst_cell(tmp_path: Path) -> None:
+    def row(structure: str, seed: int, err: float) -> dict[str, str]:
+        return {"structure": structure, "demand": "60.0", "cost": "20.0", "seed": str(seed),
+                "worst_rel_err": str(err)}  # fmt: skip
+
+    rows = [row("0,1,2", 0, 0.01), row("0,1", 0, 0.002), row("0,1", 1, 0.06), row("0,1,2", 1, 0.03)]
+    lines = matrix.markdown_table(rows, "worst_rel_err", [(60.0, 20.0, 0), (60.0, 20.0, 1)])
+    assert lines[0] == "| structure | firms | 60, 20: s0 | 60, 20: s1 | worst |"
+    assert lines[2] == "| [0,1] | 2 | 0.2% | **6.0%** | **6.0%** |"
+    assert lines[3] == "| [0,1,2] | 3 | 1.0% | 3.0% | 3.0% |"
+    assert lines[-1] == "3 of 4 cells within 5%."
+
+
 def test_target_policy_quantities_read_the_final_checkpoint(compose, tmp_path: Path) -> None:
     from smarl.runner import train
 
