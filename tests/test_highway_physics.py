@@ -329,11 +329,19 @@ def golden_rollout(overrides: dict, steer: float, steps: int = 300, copies: int 
     "case", ["easy_rate", "hard_rate_3agents", "easy_direct_heading", "easy_straight"]
 )
 def test_bicycle_dynamics_reproduce_the_env_before_the_author_dynamics(case: str) -> None:
+    """The same arithmetic, to float32 rounding: torch picks its vector kernels (sin, cos,
+    reductions) by the CPU's capability, and on an AVX2 machine the golden file (recorded on
+    another) is off by at most 1.4e-8 relative in the per-step sums and 7.5e-9 in a final
+    heading, one float32 ulp or less; every termination and role change is the same. A
+    change of the dynamics moves them by more than the tolerance: steering 0.01% harder
+    moves the per-step observation sums by up to 8.7e-6 relative."""
     expected = json.loads(GOLDEN.read_text())[case]
     got = golden_rollout(expected["overrides"], expected["steer"])
     for key in ("obs0", "reward", "obs", "next_obs"):
-        np.testing.assert_allclose(got[key], expected[key], rtol=1e-9, atol=1e-9, err_msg=key)
+        np.testing.assert_allclose(got[key], expected[key], rtol=1e-6, atol=1e-6, err_msg=key)
     for key in ("terminated", "next_role"):
         assert got[key] == expected[key], key
     for name, value in expected["final_state"].items():
-        np.testing.assert_array_equal(got["final_state"][name], value, err_msg=name)
+        np.testing.assert_allclose(
+            got["final_state"][name], value, rtol=1e-6, atol=1e-6, err_msg=name
+        )
