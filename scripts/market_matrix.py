@@ -153,10 +153,9 @@ def markdown_table(
         return "-" if err is None else (f"**{err:.1%}**" if err > 0.05 else f"{err:.1%}")
 
     # by the number of firms, then by levels: the single leaders before the deeper trees
-    for structure in sorted(cells, key=lambda s: (len(s.split(",")), s)):
+    for firms, structure in sorted((len(s.split(",")), s) for s in cells):
         by_case = cells[structure]
         values = [percent(by_case.get(column)) for column in columns]
-        firms = len(structure.split(","))
         worst = percent(max(by_case.values()))
         lines.append(f"| [{structure}] | {firms} | " + " | ".join(values) + f" | {worst} |")
     within = [float(r[field]) <= 0.05 for r in rows if r.get(field)]

@@ -47,7 +47,7 @@ def test_old_cases_gain_the_new_fields_and_the_target_table(tmp_path: Path) -> N
     assert "## The target policies" in table.read_text() and "**7.0%**" in table.read_text()
 
 
-def test_the_table_orders_structures_by_firms_and_gives_each_its_worst_cell(tmp_path: Path) -> None:
+def test_the_table_orders_structures_by_firms_and_gives_each_its_worst_cell() -> None:
     def row(structure: str, seed: int, err: float) -> dict[str, str]:
         return {"structure": structure, "demand": "60.0", "cost": "20.0", "seed": str(seed),
                 "worst_rel_err": str(err)}  # fmt: skip
