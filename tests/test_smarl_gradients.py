@@ -18,7 +18,15 @@ from smarl.schedules import StaticConfig
 LEVELS = [0, 1, 1, 2]
 
 
-def build(alpha: float, scale: str, norm: str, levels=LEVELS, seed: int = 0, peers: str = "buffer"):
+def build(
+    alpha: float,
+    scale: str,
+    norm: str,
+    levels=LEVELS,
+    seed: int = 0,
+    peers: str = "buffer",
+    head: str = "mlp",
+):
     torch.manual_seed(seed)
     spec = make_spec(
         levels, obs_dims=[3, 2, 4, 3][: len(levels)], act_dims=[2, 1, 2, 2][: len(levels)]
@@ -27,7 +35,7 @@ def build(alpha: float, scale: str, norm: str, levels=LEVELS, seed: int = 0, pee
         "smarl",
         spec,
         StaticConfig(alpha=alpha),
-        model={"actor_hidden": [5], "critic_hidden": [6]},
+        model={"actor_hidden": [5], "critic_hidden": [6], "actor_head": head},
         follower_scale=scale,
         follower_norm=norm,
         actor_preact_reg=0.0,  # compared with the bare composed Q below
@@ -73,8 +81,9 @@ def grad_of(algo, batch, i, live_in_own_slot, peers_from_policy=False):
     ]
 
 
-def test_exact_settings_give_the_stackelberg_total_derivative():
-    algo, batch = build(alpha=1.0, scale="alpha", norm="none")
+@pytest.mark.parametrize("head", ["mlp", "affine"])
+def test_exact_settings_give_the_stackelberg_total_derivative(head):
+    algo, batch = build(alpha=1.0, scale="alpha", norm="none", head=head)
     grads, _ = algo.actor_gradients(batch)
     for i in range(algo.n):
         expected = grad_of(algo, batch, i, live_in_own_slot=True)

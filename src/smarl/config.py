@@ -55,6 +55,13 @@ class CriticHead(str, Enum):
     quadratic = "quadratic"  # c(x) + g(x) . a + a^T H(x) a, c, g, H an MLP of x
 
 
+class ActorHead(str, Enum):
+    """How an actor depends on its leaders' actions (:class:`smarl.nets.Actor`)."""
+
+    mlp = "mlp"  # one MLP of (o_i, a_L(i)) (MADDPG, thesis)
+    affine = "affine"  # b(o_i) + W(o_i) a_L(i), b and W an MLP of o_i
+
+
 class ActorSquash(str, Enum):
     """How an actor maps its last layer into the action box (:class:`smarl.nets.Actor`)."""
 
@@ -75,6 +82,10 @@ class ModelConfig:
     # MLP of the observations (QuadraticCriticEnsemble): exact for one-shot games quadratic
     # in the actions, such as the market.
     critic_head: CriticHead = CriticHead.mlp
+    # mlp: an actor's pre-activation is one MLP of (o_i, a_L(i)); affine: b(o_i) + W(o_i) a_L(i)
+    # with b, W an MLP of the observation (smarl.nets.AffineResponse): the class of a quadratic
+    # critic's argmax, so a follower's response to its leaders is affine as the critic's is.
+    actor_head: ActorHead = ActorHead.mlp
     # tanh: a = tanh(pre); clip: a = clamp(pre, -1, 1), so that an affine response needs no
     # bent pre-activation (smarl.nets.Actor).
     actor_squash: ActorSquash = ActorSquash.tanh

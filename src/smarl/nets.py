@@ -51,8 +51,55 @@ def clip(pre: Tensor) -> Tensor:
 SQUASHES = {"tanh": torch.tanh, "clip": clip}
 
 
+def frozen_mlp(net: nn.Sequential, x: Tensor) -> Tensor:
+    """``net(x)`` with its parameters held constant: gradients reach ``x`` only.
+
+    The same arithmetic as ``net(x)`` (``F.linear`` is what ``nn.Linear`` calls) at a fraction
+    of the cost of ``torch.func.functional_call`` with detached parameters.
+    """
+    for layer in net:
+        if isinstance(layer, nn.Linear):
+            x = F.linear(x, layer.weight.detach(), layer.bias.detach())
+        else:
+            x = layer(x)
+    return x
+
+
+class AffineResponse(nn.Module):
+    """A pre-activation affine in the leaders' actions: ``b(o) + W(o) a_L``, where ``b`` and
+    ``W`` are one MLP of the observation ``o`` (``algo.model.actor_head=affine``).
+
+    The function class of a quadratic critic's argmax (:class:`QuadraticCriticEnsemble`): if
+    ``Q_i`` is second order in the joint action and every follower of ``i`` responds affinely,
+    ``argmax_{a_i} Q_i`` is affine in ``a_L(i)``, with coefficients that depend on ``o`` only. An
+    MLP of ``(o, a_L)`` can only approximate that line along the leaders' explored range, and
+    its bend there is what the firms above differentiate. Input ``[..., obs_dim + leader_dim]``
+    as :meth:`smarl.hierarchy.Hierarchy.policy_input` builds it; a role without leaders
+    (``leader_dim = 0``) is an MLP of ``o``.
+    """
+
+    def __init__(
+        self, obs_dim: int, leader_dim: int, act_dim: int, hidden: Sequence[int], act: str
+    ) -> None:
+        super().__init__()
+        self.obs_dim, self.leader_dim, self.act_dim = obs_dim, leader_dim, act_dim
+        self.coef = mlp(obs_dim, hidden, act_dim * (1 + leader_dim), act)
+
+    def forward(self, x: Tensor, frozen: bool = False) -> Tensor:
+        obs, leaders = x[..., : self.obs_dim], x[..., self.obs_dim :]
+        coef = frozen_mlp(self.coef, obs) if frozen else self.coef(obs)
+        coef = coef.unflatten(-1, (self.act_dim, 1 + self.leader_dim))
+        return coef[..., 0] + (coef[..., 1:] * leaders.unsqueeze(-2)).sum(-1)
+
+
+HEADS = ("mlp", "affine")
+
+
 class Actor(nn.Module):
     """Deterministic policy ``mu_i(o_i, a_L(i)) = squash(net(o_i, a_L(i)))`` in [-1, 1].
+
+    ``head`` is ``mlp`` (``net`` one MLP of the input) or ``affine`` (:class:`AffineResponse`:
+    affine in the last ``leader_dim`` inputs, the leaders' actions).
 
     ``squash`` is ``tanh`` (DDPG, the thesis) or ``clip``, ``clamp(pre, -1, 1)``: the identity
     inside the box, so that a response affine in the leaders' actions is an affine
@@ -73,6 +120,8 @@ class Actor(nn.Module):
         act: str = "relu",
         final_init: float | None = None,
         squash: str = "tanh",
+        head: str = "mlp",
+        leader_dim: int = 0,
     ) -> None:
         super().__init__()
         try:
@@ -81,11 +130,22 @@ class Actor(nn.Module):
             raise ValueError(
                 f"unknown actor squash {squash!r}; valid: {', '.join(SQUASHES)}"
             ) from None
-        self.net = mlp(in_dim, hidden, act_dim, act)
+        if head not in HEADS:
+            raise ValueError(f"unknown actor head {head!r}; valid: {', '.join(HEADS)}")
+        if not 0 <= leader_dim < in_dim:
+            raise ValueError(
+                f"actor leader_dim must be in [0, in_dim = {in_dim}), got {leader_dim}"
+            )
+        self.net: nn.Module
+        if head == "affine":
+            self.net = AffineResponse(in_dim - leader_dim, leader_dim, act_dim, hidden, act)
+            output = self.net.coef[-1]
+        else:
+            self.net = mlp(in_dim, hidden, act_dim, act)
+            output = self.net[-1]
         if final_init is not None:
             if final_init <= 0:
                 raise ValueError(f"actor final_init must be > 0, got {final_init}")
-            output = self.net[-1]
             nn.init.uniform_(output.weight, -final_init, final_init)
             nn.init.uniform_(output.bias, -final_init, final_init)
 
@@ -95,16 +155,10 @@ class Actor(nn.Module):
     def frozen(self, x: Tensor) -> Tensor:
         """The same policy with its parameters held constant: gradients reach ``x`` only.
 
-        What SMARL's response cascade needs of a follower; the same arithmetic as
-        :meth:`forward` (``F.linear`` is what ``nn.Linear`` calls) at a fraction of the cost of
-        ``torch.func.functional_call`` with detached parameters.
-        """
-        for layer in self.net:
-            if isinstance(layer, nn.Linear):
-                x = F.linear(x, layer.weight.detach(), layer.bias.detach())
-            else:
-                x = layer(x)
-        return self.squash(x)
+        What SMARL's response cascade needs of a follower (:func:`frozen_mlp`)."""
+        if isinstance(self.net, AffineResponse):
+            return self.squash(self.net(x, frozen=True))
+        return self.squash(frozen_mlp(self.net, x))
 
 
 class EnsembleLinear(nn.Module):

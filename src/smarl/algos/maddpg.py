@@ -26,6 +26,7 @@ from torch.nn import functional as F
 from smarl.algos.base import Algorithm, TrainContext
 from smarl.buffer import Batch
 from smarl.config import (
+    ActorHead,
     ActorSquash,
     AlgoConfig,
     ConfigError,
@@ -82,6 +83,9 @@ class MADDPG(Algorithm):
                 cfg.model.activation,
                 cfg.model.actor_final_init,
                 ActorSquash(cfg.model.actor_squash).value,
+                ActorHead(cfg.model.actor_head).value,
+                leader_dim=self.hierarchy.policy_input_dim(i, spec.obs_dims, spec.act_dims)
+                - spec.obs_dims[i],
             )
             for i in range(self.n)
         ).to(self.device)
