@@ -106,11 +106,11 @@ def test_smarl_run_refuses_bad_markets_in_one_line(compose, tmp_path, capsys, ov
 @pytest.mark.parametrize(
     ("overrides", "steps"),
     [
-        (["env.levels=[0,1]"], 40_000),
-        (["env.levels=[0,1,1]"], 50_000),
-        (["env.levels=[0,1,2,3]"], 60_000),
-        (["env.levels=[0,1,1,1,1]"], 70_000),
-        (["env=keep_away"], 40_000),  # no env.levels: counted as two
+        (["env.levels=[0,1]"], 20_000),
+        (["env.levels=[0,1,1]"], 25_000),
+        (["env.levels=[0,1,2,3]"], 30_000),
+        (["env.levels=[0,1,1,1,1]"], 35_000),
+        (["env=keep_away"], 20_000),  # no env.levels: counted as two
         (["env.levels=[0,1,1]", "total_steps=1234"], 1234),  # an explicit value wins
     ],
 )
@@ -130,19 +130,21 @@ def test_stackelberg_exact_takes_any_alpha_schedule(compose, schedule):
         assert cfg.schedule.alpha == 1.0
 
 
-def test_stackelberg_exact_settings_of_sections_15_to_17(compose):
+def test_stackelberg_exact_settings_of_sections_15_to_20(compose):
     """Peers at their policies, standardised critic actions (docs/market-hierarchies.md 15),
     quadratic critics and a tenth of the pre-activation penalty (16), clipped actor outputs
-    (17); all off outside the experiment."""
+    (17), actors affine in their leaders' actions (20); all off outside the experiment."""
     cfg = compose(["+experiment=stackelberg_exact"])
     assert cfg.algo.peer_actions == "policy"
     assert cfg.algo.critic.action_norm_rate == 0.01
     assert cfg.algo.model.critic_head == "quadratic"
     assert cfg.algo.actor_preact_reg == 1e-4
     assert cfg.algo.model.actor_squash == "clip"
+    assert cfg.algo.model.actor_head == "affine"
     plain = compose(["algo=smarl"])
     assert plain.algo.peer_actions == "buffer"
     assert plain.algo.critic.action_norm_rate == 0.0
     assert plain.algo.model.critic_head == "mlp"
     assert plain.algo.actor_preact_reg == 1e-3
     assert plain.algo.model.actor_squash == "tanh"
+    assert plain.algo.model.actor_head == "mlp"

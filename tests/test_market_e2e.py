@@ -32,9 +32,9 @@ def test_maddpg_reaches_cournot_nash(compose, tmp_path):
 
 
 def test_smarl_exact_finds_stackelberg(compose, tmp_path):
-    # CI's fast case: half the experiment's 40k steps (0.3% at seeds 0 and 1 with clipped
-    # outputs, docs/market-hierarchies.md 17); the slow tests below run the full step rule.
-    overrides = ["+experiment=stackelberg_exact", "seed=0", "total_steps=20000"]
+    # CI's fast case: the duopoly at the experiment's step rule (20k for two firms); the slow
+    # tests below run every structure of issue 14 (docs/market-hierarchies.md 20).
+    overrides = ["+experiment=stackelberg_exact", "seed=0"]
     info = learned(compose, tmp_path, overrides)
     assert info["stackelberg"] == [54.0, 27.0]
     assert_within(info["quantities"], info["stackelberg"])
@@ -48,7 +48,7 @@ def test_smarl_exact_finds_stackelberg_every_seed(compose, tmp_path, seed):
 
 
 # Every structure of up to 5 firms of issue 14 (docs/market-hierarchies.md), with the
-# experiment's own step rule (40k env steps + 10k per firm beyond two) and market units
+# experiment's own step rule (20k env steps + 5k per firm beyond two) and market units
 # (q_max = A - c), so that a price other than the default is the same game.
 STRUCTURES = {
     "1-leader-2-followers": "[0,1,1]",
@@ -73,7 +73,7 @@ STRUCTURES = {
 @pytest.mark.parametrize("levels", list(STRUCTURES.values()), ids=list(STRUCTURES))
 def test_smarl_exact_finds_stackelberg_other_structures(compose, tmp_path, levels):
     info = learned(compose, tmp_path, ["+experiment=stackelberg_exact", f"env.levels={levels}"])
-    # seed 0 with clipped actor outputs (docs/market-hierarchies.md 17): 0.1-2.9%
+    # seed 0 with affine actors (docs/market-hierarchies.md 20)
     assert_within(info["quantities"], info["stackelberg"])
 
 

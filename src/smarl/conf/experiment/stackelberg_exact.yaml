@@ -29,6 +29,13 @@ algo:
     # With clip an affine pre-activation is exact. [0,1,2,3] s0 10.4% -> 2.8%,
     # [0,1,1,2,2] s0 5.9% -> 2.9%. docs/market-hierarchies.md section 17.
     actor_squash: clip
+    # Actors affine in their leaders' actions, b(o) + W(o) a_L (smarl.nets.AffineResponse):
+    # the argmax class of the quadratic critic above. With an MLP of (o, a_L) the learned
+    # responses bent a little along their leaders' explored range, and each leader
+    # differentiates that bend: the 4-level chain's leader sat 2-4% high, its bottom firm up to
+    # 5.3% low. [0,1,2,3] seed 2: 4.8% -> 0.64% at (120, 12), 5.33% -> 0.54% at (1000, 100);
+    # [0,1,1,2,2] seed 1 (120, 12): 2.9% -> 0.57% at half the steps. docs section 20.
+    actor_head: affine
   # A tenth of MADDPG's pre-activation penalty: with 1e-3 an actor stops off its critic's
   # argmax by 2 reg pre / (kappa tanh'(pre)), +2.3% in level and 3% flat in slope for a
   # bottom firm at a = -0.875 (kappa = -4). With peers from the buffer, 1e-4 let followers
@@ -64,7 +71,8 @@ algo:
 # followers' slopes 20% too steep, leader +10%). Not re-measured with peers at their policies.
 buffer_size: 4096
 
-# Step rule: 40k env steps for two firms, +10k per further firm (each adds a peer or a level
-# whose response must settle before its leaders' total derivative is right). Envs without
-# env.levels count as two firms (40k).
-total_steps: ${smarl.steps_for_firms:40000,10000,${oc.select:env.levels,[0,1]}}
+# Step rule: 20k env steps for two firms, +5k per further firm (each adds a peer or a level
+# whose response must settle before its leaders' total derivative is right). Half the rule of
+# the MLP actors (40k + 10k): with affine actors [0,1,2,3] s2 is 0.40% at 30k, and
+# [0,1,1,2,2] s1 0.57% at 35k (docs section 20). Envs without env.levels count as two firms.
+total_steps: ${smarl.steps_for_firms:20000,5000,${oc.select:env.levels,[0,1]}}
