@@ -80,3 +80,23 @@ def test_the_machine_is_recorded_with_the_kernels_that_set_the_floats() -> None:
     where = matrix.machine()
     assert where.startswith(f"torch {torch.__version__} {torch.backends.cpu.get_cpu_capability()}")
     assert f"{os.cpu_count()} cores, load " in where
+
+
+def test_the_plot_draws_every_folder_and_refuses_a_folder_without_cases(tmp_path: Path) -> None:
+    script = Path(__file__).parents[1] / "scripts" / "market_matrix_plot.py"
+    header = ",".join(matrix.FIELDS)
+    for name, err in (("a", "0.01"), ("b", "0.002")):
+        (tmp_path / name).mkdir()
+        (tmp_path / name / "cases.csv").write_text(
+            header + f'\n"0,1,2",120.0,12.0,0,25000,{err},"[1]","[1]",1.0,x,,,m\n'
+        )
+    out = tmp_path / "errors.png"
+    args = [sys.executable, str(script), str(tmp_path / "a"), str(tmp_path / "b"), "-o", str(out)]
+    subprocess.run(args, check=True, capture_output=True)
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    bad = subprocess.run(
+        [sys.executable, str(script), str(tmp_path), "-o", str(out)], capture_output=True, text=True
+    )
+    assert bad.returncode != 0 and "no cases.csv (not a matrix folder)" in bad.stderr
+    labels = subprocess.run([*args, "--labels", "one"], capture_output=True, text=True)
+    assert labels.returncode == 2 and "2 folders but 1 labels" in labels.stderr
