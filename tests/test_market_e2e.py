@@ -79,17 +79,17 @@ def test_smarl_exact_finds_stackelberg_other_structures(compose, tmp_path, level
 
 @pytest.mark.slow
 @pytest.mark.parametrize(
-    "overrides, rel",
+    "overrides",
     [
-        (["env.demand=100", "env.cost=10"], 0.05),
-        # seed 0 measured 2.2% with SiLU critics (3.4% with ELU ones, 6.6% before room noise)
-        (["env.levels=[0,1,1,1]", "env.demand=60", "env.cost=20"], 0.05),
+        ["env.demand=100", "env.cost=10"],
+        # 0.17% with affine actors (results/market/exact-affine/, docs 20.4)
+        ["env.levels=[0,1,1,1]", "env.demand=60", "env.cost=20"],
     ],
     ids=["duopoly-100-10", "1-leader-3-followers-60-20"],
 )
-def test_smarl_exact_finds_stackelberg_other_prices(compose, tmp_path, overrides, rel):
+def test_smarl_exact_finds_stackelberg_other_prices(compose, tmp_path, overrides):
     info = learned(compose, tmp_path, ["+experiment=stackelberg_exact", *overrides])
-    assert_within(info["quantities"], info["stackelberg"], rel)
+    assert_within(info["quantities"], info["stackelberg"])
 
 
 @pytest.mark.slow
