@@ -197,8 +197,10 @@ def main() -> None:
     parser.add_argument("--prices", nargs="+", default=["120,12"], help="A,c pairs")
     parser.add_argument("--seeds", nargs="+", type=int, default=[0])
     parser.add_argument("--extra", nargs="*", default=[], help="more Hydra overrides")
-    parser.add_argument("--title", default="SMARL on the market: +experiment=stackelberg_exact")
+    parser.add_argument("--title", help="default: the experiment and the --extra overrides")
     args = parser.parse_args()
+    if args.title is None:  # the table says what it measured, whoever reruns it
+        args.title = " ".join(["SMARL on the market: +experiment=stackelberg_exact", *args.extra])
 
     from smarl.cli import compose
     from smarl.runner import train
