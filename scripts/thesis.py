@@ -35,6 +35,7 @@ GROUPS: dict[str, list[str]] = {
         "algo=smarl",
         "algo.follower_scale=alpha",
         "algo.follower_norm=none",
+        "algo.primary_followers=response",
         "schedule=static",
         "schedule.alpha=1.0",
     ],

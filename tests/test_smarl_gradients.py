@@ -26,6 +26,7 @@ def build(
     seed: int = 0,
     peers: str = "buffer",
     head: str = "mlp",
+    primary: str = "response",
 ):
     torch.manual_seed(seed)
     spec = make_spec(
@@ -40,14 +41,18 @@ def build(
         follower_norm=norm,
         actor_preact_reg=0.0,  # compared with the bare composed Q below
         peer_actions=peers,
+        primary_followers=primary,
     )
     algo.actors.double()
     algo.critic.double()
     return algo, random_batch(spec, size=7, seed=seed, dtype=torch.float64)
 
 
-def composed_q(algo, batch, i, params, live_in_own_slot=True, peers_from_policy=False):
-    """``Q_i(x, a_L, a_i, a_F(a_i))`` as an explicit function of actor i's parameters."""
+def composed_q(
+    algo, batch, i, params, live_in_own_slot=True, peers_from_policy=False, respond=True
+):
+    """``Q_i(x, a_L, a_i, a_F(a_i))`` as an explicit function of actor i's parameters;
+    with ``respond=False`` the followers keep the buffer's actions: ``Q_i(x, a_L, a_i, a_F)``."""
     h = algo.hierarchy
     acts = list(batch.act)
     if peers_from_policy:  # mu_k(o_k, a_L(k) from the buffer), a constant for actor i
@@ -60,7 +65,7 @@ def composed_q(algo, batch, i, params, live_in_own_slot=True, peers_from_policy=
         (torch.cat([batch.obs[i], *[batch.act[k] for k in h.leaders[i]]], 1),),
     )
     acts[i] = own
-    for level in sorted({h.levels[j] for j in h.followers[i]}):
+    for level in sorted({h.levels[j] for j in h.followers[i]} if respond else []):
         for j in [j for j in h.followers[i] if h.levels[j] == level]:
             inp = torch.cat([batch.obs[j], *[acts[k] for k in h.leaders[j]]], 1)
             acts[j] = algo.actors[j](inp)
@@ -72,9 +77,9 @@ def composed_q(algo, batch, i, params, live_in_own_slot=True, peers_from_policy=
     return algo.critic(critic_in)[i].mean()
 
 
-def grad_of(algo, batch, i, live_in_own_slot, peers_from_policy=False):
+def grad_of(algo, batch, i, live_in_own_slot, peers_from_policy=False, respond=True):
     params = dict(algo.actors[i].named_parameters())
-    loss = -composed_q(algo, batch, i, params, live_in_own_slot, peers_from_policy)
+    loss = -composed_q(algo, batch, i, params, live_in_own_slot, peers_from_policy, respond)
     grads = torch.autograd.grad(loss, list(params.values()), allow_unused=True)
     return [
         torch.zeros_like(p) if g is None else g for p, g in zip(params.values(), grads, strict=True)
@@ -108,6 +113,39 @@ def test_follower_gradient_alone_matches_the_composed_function():
             torch.testing.assert_close(g, e if has_followers else torch.zeros_like(e))
         for g, p in zip(g0[i], primary, strict=True):  # alpha = 0 leaves exactly g_p
             torch.testing.assert_close(g, p)
+
+
+@pytest.mark.parametrize("levels", [LEVELS, [0, 0, 1, 2]])
+@pytest.mark.parametrize("peers", ["buffer", "policy"])
+def test_primary_term_at_the_buffers_followers(levels, peers):
+    """``algo.primary_followers=buffer`` (the thesis, sec. 4.1): ``g_p`` is the gradient of
+    ``Q_i(x, a_L, a_i, a_F)`` with the followers' stored actions, ``g_f`` unchanged; so with
+    s = alpha = 1 and no norm, ``g = grad Q(a_i, a_F buffer) + grad Q(stop_grad(a_i), a_F(a_i))``,
+    which differs from the total derivative, and L_p differs from L_f."""
+    algo, batch = build(
+        alpha=1.0, scale="alpha", norm="none", levels=levels, peers=peers, primary="buffer"
+    )
+    grads, metrics = algo.actor_gradients(batch)
+    from_policy = peers == "policy"
+    differs = False
+    for i in range(algo.n):
+        g_p = grad_of(algo, batch, i, True, from_policy, respond=False)
+        g_f = grad_of(algo, batch, i, False, from_policy)
+        total = grad_of(algo, batch, i, True, from_policy)
+        for g, p, f, t in zip(grads[i], g_p, g_f, total, strict=True):
+            torch.testing.assert_close(g, p + f)
+            differs |= bool((p + f - t).abs().max() > 1e-6)
+    assert differs  # the buffer's followers give another gradient: the check can fail
+    leaders = [i for i in range(algo.n) if algo.hierarchy.followers[i]]
+    assert (metrics["L_p"][leaders] - metrics["L_f"][leaders]).abs().min() > 1e-6
+
+
+def test_primary_followers_is_checked_and_the_thesis_default():
+    from smarl.algos.smarl import PrimaryFollowers, SmarlConfig
+
+    assert SmarlConfig().primary_followers is PrimaryFollowers.buffer
+    with pytest.raises(ValueError, match="primary_followers|'backward'"):
+        build(alpha=1.0, scale="alpha", norm="none", primary="backward")
 
 
 def test_follower_gradient_by_finite_differences():

@@ -11,12 +11,15 @@ MADDPG plus three Stackelberg parts:
    buffer (SPEC 3.3; ``algo.peer_actions=policy``: peers at their current policies instead,
    MADDPG's ``update_context``),
 
-       g_p = grad_theta_i [-mean Q_i(x, a_L, a_i, stop_grad(a_F))]      (the MADDPG term)
+       g_p = grad_theta_i [-mean Q_i(x, a_L, a_i, a_F^*)]               (the primary term)
        g_f = grad_theta_i [-mean Q_i(x, a_L, stop_grad(a_i), a_F(a_i))] (sum_j dQ_i/da_j da_j/da_i)
        g   = g_p + s * n(g_f),   s = alpha/M or alpha,   n = unit | cap | none
 
-   With ``s = alpha``, ``n = none``, ``alpha = 1``, ``g`` is exactly the gradient of
-   ``-Q_i(x, a_L, a_i, a_F(a_i))``: the Stackelberg total derivative.
+   The primary term's followers ``a_F^*`` are the buffer's (``algo.primary_followers=buffer``,
+   the thesis: sec. 4.1 calls ``g_p`` "equivalent to the MADDPG actor update") or their
+   recomputed responses, detached (``response``). With ``response``, ``s = alpha``,
+   ``n = none``, ``alpha = 1``, ``g`` is exactly the gradient of ``-Q_i(x, a_L, a_i, a_F(a_i))``:
+   the Stackelberg total derivative.
 """
 
 from __future__ import annotations
@@ -47,11 +50,18 @@ class FollowerNorm(str, Enum):
     none = "none"  # g
 
 
+class PrimaryFollowers(str, Enum):
+    buffer = "buffer"  # a_F^* = the buffer's follower actions (thesis sec. 4.1, Table 4.1)
+    response = "response"  # a_F^* = stop_grad(a_F(a_i)): with g_f, the exact total derivative
+
+
 @dataclass
 class SmarlConfig(AlgoConfig):
     name: str = "smarl"
     follower_scale: FollowerScale = FollowerScale.alpha_over_m
     follower_norm: FollowerNorm = FollowerNorm.unit
+    # The followers' actions in the primary term g_p (SPEC 3.3): the thesis's are the buffer's.
+    primary_followers: PrimaryFollowers = PrimaryFollowers.buffer
     # Two timescales: each level learns leader_lr_ratio times as fast as the level below it
     # (actor lr of level h = actor_lr * ratio^(H-1-h)). Leaders that move slower than their
     # followers respond see followers near their best response, as the Stackelberg gradient
@@ -89,6 +99,7 @@ class SMARL(MADDPG):
             )
         self.scale = FollowerScale(cfg.follower_scale)
         self.norm = FollowerNorm(cfg.follower_norm)
+        self.primary_followers = PrimaryFollowers(cfg.primary_followers)
         super().__init__(cfg, ctx)
         self.schedule = ctx.schedule
 
@@ -139,12 +150,15 @@ class SMARL(MADDPG):
         live, preact_penalty = self.live_actions(batch)  # a_i = mu_i(o_i, a_L)
         context = self.update_context(batch, live)  # leaders from the buffer; peers per config
         responses = [self.response_cascade(batch, i, live[i], context[i]) for i in range(self.n)]
-        primary = [  # Q_i(x, a_L, a_i, stop_grad(a_F))
-            self.with_action(
-                context[i], {i: live[i], **{j: a.detach() for j, a in responses[i].items()}}
-            )
-            for i in range(self.n)
-        ]
+        if self.primary_followers is PrimaryFollowers.buffer:  # Q_i(x, a_L, a_i, a_F buffer)
+            primary = [self.with_action(context[i], {i: live[i]}) for i in range(self.n)]
+        else:  # Q_i(x, a_L, a_i, stop_grad(a_F(a_i)))
+            primary = [
+                self.with_action(
+                    context[i], {i: live[i], **{j: a.detach() for j, a in responses[i].items()}}
+                )
+                for i in range(self.n)
+            ]
         follower = [  # Q_i(x, a_L, stop_grad(a_i), a_F(a_i))
             self.with_action(context[i], {i: live[i].detach(), **responses[i]})
             for i in range(self.n)

@@ -10,6 +10,9 @@ defaults:
 algo:
   follower_scale: alpha
   follower_norm: none
+  # The primary term at the followers' recomputed (detached) responses, not the buffer's
+  # (the thesis's): with g_f and alpha = 1 the update is the exact total derivative (SPEC 3.3).
+  primary_followers: response
   lr_final: 0.1   # learning rates decay linearly to 0.1x: the last few percent of accuracy
   # SiLU critics, smooth to every order: the critic's action-gradient, which the exact
   # gradient differentiates, is 5-10x closer to the reward's than an ELU critic's (ELU's
