@@ -10,8 +10,10 @@ Groups (3 seeds each, the env's preset, SMARL with the thesis's alpha_over_m + u
 step, sigmoid (5.5, 5.8, 5.11, 5.13), ``maddpg`` (the baseline of 5.6, 5.9, 5.12, 5.14) and
 ``exact`` (not in the thesis: SMARL with the exact Stackelberg gradient, static alpha 1).
 
-Sweeps run with the joblib launcher, 2 jobs at a time, into ``outputs/thesis/<env>/<group>``: run
-the same command again and a cut-off sweep continues where it stopped (README "Sweeps").
+Sweeps run with the joblib launcher, 2 jobs at a time (``-- hydra.launcher.n_jobs=1`` for one),
+into ``<runs>/<env>/<group>`` (``--runs``, default ``outputs/thesis``; a folder outside the
+clone keeps the checkpoints when the clone is laid anew): run the same command again and a
+cut-off sweep continues where it stopped (README "Sweeps").
 ``plot`` writes ``results/thesis/<env>/<group>/`` (``smarl-plot``: PNG, CSV, markdown) and the
 comparison ``results/thesis/<env>/compare/``: MADDPG, the best static and the best scheduled
 SMARL group (highest mean final leader return), plus ``exact``, with the config and seeds of
@@ -41,10 +43,15 @@ GROUPS: dict[str, list[str]] = {
     ],
 }
 ROOT = Path(__file__).resolve().parents[1]
+# the console scripts of the interpreter running this file (its venv), activated or not
+BIN = Path(sys.executable).parent
+
+
+RUNS = ROOT / "outputs" / "thesis"
 
 
 def sweep_dir(env: str, group: str) -> Path:
-    return ROOT / "outputs" / "thesis" / env / group
+    return RUNS / env / group
 
 
 def results_dir(env: str, group: str) -> Path:
@@ -53,7 +60,7 @@ def results_dir(env: str, group: str) -> Path:
 
 def run_group(env: str, group: str, extra: list[str]) -> None:
     command = [
-        "smarl-run",
+        str(BIN / "smarl-run"),
         "-m",
         "hydra/launcher=parallel",
         f"env={env}",
@@ -68,7 +75,7 @@ def run_group(env: str, group: str, extra: list[str]) -> None:
 
 
 def plot(folders: list[Path], out: Path) -> Path:
-    subprocess.run(["smarl-plot", *map(str, folders), "--out", str(out)], check=True, cwd=ROOT)
+    subprocess.run([str(BIN / "smarl-plot"), *map(str, folders), "--out", str(out)], check=True, cwd=ROOT)
     return out / "final_eval_return.csv"
 
 
@@ -104,7 +111,10 @@ def main(argv: list[str] | None = None) -> None:
     p_run.add_argument("overrides", nargs="*", help="Hydra overrides for every job (after --)")
     p_plot = sub.add_parser("plot", help="figures and tables of an env's finished groups")
     p_plot.add_argument("env")
+    parser.add_argument("--runs", type=Path, default=RUNS, help="where the sweeps live")
     args = parser.parse_args(argv)
+    global RUNS
+    RUNS = args.runs.resolve()
     if args.command == "run":
         for group in GROUPS if args.group == "all" else [args.group]:
             run_group(args.env, group, args.overrides)

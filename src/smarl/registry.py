@@ -1,8 +1,15 @@
-"""A small typed registry: plugins (algorithms, environments, alpha schedules, benchmark
-references) register themselves by name where they are defined.
+"""A small typed registry: plugins (algorithms, environments, alpha schedules, explorations,
+benchmark references) register themselves by name where they are defined.
 
     @ALGOS.register("maddpg", config=MaddpgConfig)
     class MADDPG(Algorithm): ...
+
+Plugin modules are found through the entry-point group ``smarl.plugins`` (pytest's and Hydra's
+convention): smarl's own are declared in its ``pyproject.toml``, a third-party package declares
+its modules the same way, and the first registry lookup imports them all
+(:func:`load_plugins`). This module imports none of them. A package's config YAMLs
+(``algo/<name>.yaml``, ``env/<name>.yaml``) join Hydra's search path through the group
+``smarl.conf`` (``hydra_plugins/smarl_searchpath.py``).
 
 Registering with a ``config`` dataclass also stores it in Hydra's ConfigStore as
 ``schema/<group>/<name>``, which the group's YAML file lists in its defaults
@@ -14,12 +21,15 @@ outside the group itself, so Hydra's list of valid choices (``algo=...``) names 
 from __future__ import annotations
 
 from collections.abc import Callable
+from importlib.metadata import EntryPoint, entry_points
 from typing import Any, Generic, TypeVar
 
 from hydra.core.config_store import ConfigStore
 
 T = TypeVar("T")
 SCHEMA_GROUP = "schema"  # ConfigStore group of the plugin schemas: schema/<group>/<name>
+PLUGIN_GROUP = "smarl.plugins"  # entry points: modules that register plugins when imported
+CONF_GROUP = "smarl.conf"  # entry points: packages of config groups for Hydra's search path
 
 
 class UnknownNameError(KeyError):
@@ -92,15 +102,32 @@ BENCH_REFERENCES: Registry[Any] = Registry("benchmark reference")
 _plugins_loaded = False
 
 
+class PluginLoadError(ImportError):
+    """A ``smarl.plugins`` entry point whose module failed to import; names the package."""
+
+
+def plugin_entry_points(group: str = PLUGIN_GROUP) -> list[EntryPoint]:
+    """The installed entry points of ``group``, smarl's own first, then by name."""
+    found = entry_points(group=group)
+    return sorted(found, key=lambda ep: (not ep.value.startswith("smarl."), ep.name))
+
+
 def load_plugins() -> None:
-    """Import every built-in plugin module so that it registers itself (once).
+    """Import every plugin module declared in the ``smarl.plugins`` entry-point group (once),
+    so that each registers itself.
 
     The one place plugins are loaded: every registry lookup calls it, so no caller has to, and
     :func:`smarl.config.register_schemas` calls it before Hydra composes a config."""
     global _plugins_loaded
     if _plugins_loaded:
         return
-    _plugins_loaded = True  # first: the plugin modules below register while being imported
-    import smarl.algos  # noqa: F401
-    import smarl.envs  # noqa: F401
-    import smarl.schedules  # noqa: F401
+    _plugins_loaded = True  # first: the plugin modules register while being imported
+    for ep in plugin_entry_points():
+        try:
+            ep.load()
+        except Exception as err:
+            dist = ep.dist.name if ep.dist is not None else "?"
+            raise PluginLoadError(
+                f"smarl plugin {ep.name!r} ({ep.value}, from package {dist}) failed to import: "
+                f"{type(err).__name__}: {err}"
+            ) from err
