@@ -103,6 +103,7 @@ def plot_env(env: str) -> None:
 
 
 def main(argv: list[str] | None = None) -> None:
+    global RUNS
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
     p_run = sub.add_parser("run", help="run one group's sweep (or all)")
@@ -113,7 +114,6 @@ def main(argv: list[str] | None = None) -> None:
     p_plot.add_argument("env")
     parser.add_argument("--runs", type=Path, default=RUNS, help="where the sweeps live")
     args = parser.parse_args(argv)
-    global RUNS
     RUNS = args.runs.resolve()
     if args.command == "run":
         for group in GROUPS if args.group == "all" else [args.group]:
