@@ -48,6 +48,7 @@ BIN = Path(sys.executable).parent
 
 
 RUNS = ROOT / "outputs" / "thesis"
+RESULTS = ROOT / "results" / "thesis"
 
 
 def sweep_dir(env: str, group: str) -> Path:
@@ -55,7 +56,7 @@ def sweep_dir(env: str, group: str) -> Path:
 
 
 def results_dir(env: str, group: str) -> Path:
-    return ROOT / "results" / "thesis" / env / group
+    return RESULTS / env / group
 
 
 def run_group(env: str, group: str, extra: list[str]) -> None:
@@ -103,7 +104,7 @@ def plot_env(env: str) -> None:
 
 
 def main(argv: list[str] | None = None) -> None:
-    global RUNS
+    global RUNS, RESULTS
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
     p_run = sub.add_parser("run", help="run one group's sweep (or all)")
@@ -113,8 +114,9 @@ def main(argv: list[str] | None = None) -> None:
     p_plot = sub.add_parser("plot", help="figures and tables of an env's finished groups")
     p_plot.add_argument("env")
     parser.add_argument("--runs", type=Path, default=RUNS, help="where the sweeps live")
+    parser.add_argument("--results", type=Path, default=RESULTS, help="where plot writes")
     args = parser.parse_args(argv)
-    RUNS = args.runs.resolve()
+    RUNS, RESULTS = args.runs.resolve(), args.results.resolve()
     if args.command == "run":
         for group in GROUPS if args.group == "all" else [args.group]:
             run_group(args.env, group, args.overrides)

@@ -1,0 +1,52 @@
+"""scripts/thesis.py: a group's sweep runs, resumes (a finished sweep only re-reports) and plots.
+
+A market group at a few hundred steps stands in for the chapter-5 sweeps (same driver, same
+launcher, same plot), one job at a time.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+SCRIPT = Path(__file__).resolve().parents[1] / "scripts" / "thesis.py"
+TINY = [
+    "hydra.launcher.n_jobs=1",
+    "total_steps=512",
+    "num_envs=64",
+    "warmup_steps=256",
+    "batch_size=64",
+    "eval_interval=256",
+    "eval_episodes=4",
+    "progress=false",
+]
+
+
+def thesis(tmp_path: Path, *args: str) -> subprocess.CompletedProcess:
+    cmd = [sys.executable, str(SCRIPT), "--runs", str(tmp_path / "runs")]
+    cmd += ["--results", str(tmp_path / "results"), *args]
+    done = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, f"{done.stdout[-2000:]}\n{done.stderr[-3000:]}"
+    return done
+
+
+def test_a_group_runs_resumes_and_plots(tmp_path: Path) -> None:
+    thesis(tmp_path, "run", "market", "maddpg", "--", *TINY)
+    jobs = sorted((tmp_path / "runs" / "market" / "maddpg").glob("*seed=*"))
+    assert len(jobs) == 3  # seeds 0, 1, 2
+    first = [json.loads((job / "summary.json").read_text()) for job in jobs]
+    assert [s["seed"] for s in first] == [0, 1, 2] and {s["env_steps"] for s in first} == {512}
+
+    thesis(tmp_path, "run", "market", "maddpg", "--", *TINY)  # the same command again
+    again = [json.loads((job / "summary.json").read_text()) for job in jobs]
+    assert [s["eval"] for s in again] == [s["eval"] for s in first]  # nothing retrained
+    assert all(s["process"]["resumed_from"] is None for s in first)
+    assert all("step_" in s["process"]["resumed_from"] for s in again)  # the final checkpoint
+
+    thesis(tmp_path, "plot", "market")
+    results = tmp_path / "results" / "market"
+    assert (results / "maddpg" / "eval_return.png").is_file()
+    table = (results / "compare" / "final_eval_return.csv").read_text()
+    assert table.count("\n") == 3 and table.count(",3,0 1 2,") == 2  # a row per role, 3 seeds
