@@ -76,7 +76,8 @@ def run_group(env: str, group: str, extra: list[str]) -> None:
 
 
 def plot(folders: list[Path], out: Path) -> Path:
-    subprocess.run([str(BIN / "smarl-plot"), *map(str, folders), "--out", str(out)], check=True, cwd=ROOT)
+    command = [str(BIN / "smarl-plot"), *map(str, folders), "--out", str(out)]
+    subprocess.run(command, check=True, cwd=ROOT)
     return out / "final_eval_return.csv"
 
 
