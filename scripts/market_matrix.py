@@ -1,6 +1,6 @@
 """Run market cases one after another and tabulate the worst relative error (issue 14).
 
-    python scripts/market_matrix.py results/market/exact \\
+    python scripts/market_matrix.py results/market/exact-affine \\
         --structures 0,1 0,1,1 --prices 120,12 60,20 --seeds 0 [--extra algo.x=y ...]
 
 Each case is ``+experiment=stackelberg_exact env.levels=[...] env.demand=A env.cost=c seed=S``

@@ -130,10 +130,10 @@ def test_stackelberg_exact_takes_any_alpha_schedule(compose, schedule):
         assert cfg.schedule.alpha == 1.0
 
 
-def test_stackelberg_exact_settings_of_sections_15_to_20(compose):
-    """Peers at their policies, standardised critic actions (docs/market-hierarchies.md 15),
-    quadratic critics and a tenth of the pre-activation penalty (16), clipped actor outputs
-    (17), actors affine in their leaders' actions (20); all off outside the experiment."""
+def test_stackelberg_exact_settings(compose):
+    """Peers at their policies, standardised critic actions, quadratic critics and a tenth of
+    the pre-activation penalty, clipped actor outputs, actors affine in their leaders' actions
+    (docs/market-hierarchies.md "Why"); all off outside the experiment."""
     cfg = compose(["+experiment=stackelberg_exact"])
     assert cfg.algo.peer_actions == "policy"
     assert cfg.algo.critic.action_norm_rate == 0.01

@@ -33,7 +33,7 @@ def test_maddpg_reaches_cournot_nash(compose, tmp_path):
 
 def test_smarl_exact_finds_stackelberg(compose, tmp_path):
     # CI's fast case: the duopoly at the experiment's step rule (20k for two firms); the slow
-    # tests below run every structure of issue 14 (docs/market-hierarchies.md 20).
+    # tests below run every structure of issue 14 (docs/market-hierarchies.md "The step rule").
     overrides = ["+experiment=stackelberg_exact", "seed=0"]
     info = learned(compose, tmp_path, overrides)
     assert info["stackelberg"] == [54.0, 27.0]
@@ -73,7 +73,7 @@ STRUCTURES = {
 @pytest.mark.parametrize("levels", list(STRUCTURES.values()), ids=list(STRUCTURES))
 def test_smarl_exact_finds_stackelberg_other_structures(compose, tmp_path, levels):
     info = learned(compose, tmp_path, ["+experiment=stackelberg_exact", f"env.levels={levels}"])
-    # seed 0 with affine actors (docs/market-hierarchies.md 20)
+    # seed 0 with affine actors (docs/market-hierarchies.md "What holds")
     assert_within(info["quantities"], info["stackelberg"])
 
 
@@ -82,7 +82,7 @@ def test_smarl_exact_finds_stackelberg_other_structures(compose, tmp_path, level
     "overrides",
     [
         ["env.demand=100", "env.cost=10"],
-        # 0.17% with affine actors (results/market/exact-affine/, docs 20.4)
+        # 0.17% with affine actors (results/market/exact-affine/)
         ["env.levels=[0,1,1,1]", "env.demand=60", "env.cost=20"],
     ],
     ids=["duopoly-100-10", "1-leader-3-followers-60-20"],

@@ -176,7 +176,7 @@ class AlgoConfig:
     # q > 0), and to their policies of the last few thousand steps (stale). "policy": their
     # current policies at the stored observations and leaders' actions, so that peers
     # best-respond to each other as the level's Nash game defines (docs/market-hierarchies.md
-    # section 15). The critic is still trained on what was executed.
+    # "Peers at their current policies"). The critic is still trained on what was executed.
     peer_actions: PeerActions = PeerActions.buffer
     # Running observation normalisation (SPEC 6, author's code; smarl.normalization)
     obs_norm: bool = False

@@ -52,7 +52,8 @@ class GaussianConfig(ExplorationConfig):
     # sigma_t everywhere. Lets actions in the middle of the box explore widely while those
     # near a bound are not clipped more.
     # Without a floor an action that drifts to a bound stops exploring and stays there
-    # (measured: a follower stuck at q = 1.2 of 10.8). docs/market-hierarchies.md section 8.
+    # (measured: a follower stuck at q = 1.2 of 10.8).
+    # docs/market-hierarchies.md "Room-scaled exploration".
     room_floor: float | None = None
 
 

@@ -129,9 +129,9 @@ class ActionStandardizer:
     Why: a follower near a bound explores a spread of 0.1 around a point far from 0, so raw,
     its own action is a small, off-centre input whose effect on its reward the critic's
     regression fits last; standardised, it is as large as any other input
-    (docs/market-hierarchies.md section 15). Moving averages of the buffer's statistics follow
-    the data as slowly as the buffer turns over. The first update takes the batch's statistics
-    as they are; before it, the map is the identity.
+    (docs/market-hierarchies.md "Standardised critic actions"). Moving averages of the
+    buffer's statistics follow the data as slowly as the buffer turns over. The first update
+    takes the batch's statistics as they are; before it, the map is the identity.
     """
 
     def __init__(self, dim: int, rate: float, device: str | torch.device = "cpu") -> None:

@@ -1,6 +1,6 @@
 # @package _global_
 # The harder highway variant: a kinematic bicycle in which leaving the road is a crash
-# (env.dynamics=bicycle), with the stabilisers measured on it (docs/highway-bicycle-log.md,
+# (env.dynamics=bicycle), with the stabilisers measured on it (docs/highway-bicycle.md,
 # items 1-8). Not the thesis's environment (SPEC 5.4):
 #   smarl-run +experiment=highway_bicycle algo=smarl schedule=linear
 # Command-line keys win.
