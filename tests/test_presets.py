@@ -60,3 +60,55 @@ def test_cfg_job_shows_the_preset() -> None:
     )
     assert shown.returncode == 0, shown.stderr
     assert "batch_size: 1440" in shown.stdout and "activation: relu" in shown.stdout
+
+
+# One value each env's preset sets (and None where the env has no preset): it must survive the
+# choice of any exploration strategy.
+PRESET_VALUE = {
+    "highway_easy": ("batch_size", 512),
+    "highway_hard": ("batch_size", 512),
+    "keep_away": ("batch_size", 1440),
+    "predator_prey": ("batch_size", 1440),
+    "market": ("total_steps", 20000),  # the root defaults are the market's
+    "pettingzoo": ("total_steps", 20000),  # no preset: the root defaults
+}
+STRATEGIES = ["gaussian", "ou", "param_noise"]
+
+
+def test_every_env_is_listed() -> None:
+    assert sorted(PRESET_VALUE) == sorted(p.stem for p in (CONF_DIR / "env").glob("*.yaml"))
+
+
+@pytest.mark.parametrize("strategy", STRATEGIES)
+@pytest.mark.parametrize("env", sorted(PRESET_VALUE))
+def test_every_exploration_strategy_composes_with_every_env(compose, env: str, strategy: str):
+    """``algo/exploration=...`` composes with each env's preset; the preset's other values stay,
+    and its exploration values apply where they are its strategy's (the highway's Gaussian
+    noise 0.15 -> 0.02, for gaussian and ou, which shares those keys)."""
+    cfg = compose([f"env={env}", f"algo/exploration={strategy}"])
+    assert cfg.algo.exploration.name == strategy and cfg.env.name == env
+    key, value = PRESET_VALUE[env]
+    assert cfg[key] == value
+    if env.startswith("highway") and strategy != "param_noise":
+        assert (cfg.algo.exploration.std, cfg.algo.exploration.std_final) == (0.15, 0.02)
+    if strategy == "param_noise":
+        assert cfg.algo.exploration.std == 0.2  # its own default: the thesis's sigma
+    # the command line still wins over the preset's exploration values
+    cli = compose([f"env={env}", f"algo/exploration={strategy}", "algo.exploration.std=0.07"])
+    assert cli.algo.exploration.std == 0.07 and cli.algo.exploration.name == strategy
+    assert cli[key] == value
+
+
+def test_the_highway_preset_keeps_its_noise_without_a_strategy_choice(compose) -> None:
+    cfg = compose(["env=highway_hard", "algo=smarl"])
+    assert cfg.algo.exploration.name == "gaussian"
+    assert (cfg.algo.exploration.std, cfg.algo.exploration.std_final) == (0.15, 0.02)
+    assert cfg.algo.exploration.anneal == 0.5
+
+
+def test_a_strategy_rejects_another_strategys_keys(compose) -> None:
+    """The schemas stay closed: param_noise has no std_final."""
+    with pytest.raises(ConfigCompositionException):
+        compose(
+            ["env=highway_easy", "algo/exploration=param_noise", "algo.exploration.std_final=0"]
+        )

@@ -35,10 +35,8 @@ algo:
   critic_lr: 1.0e-3         # thesis
   gamma: 0.99               # thesis (0.995 was worse, docs/highway.md)
   tau: 0.01                 # thesis
-  # Gaussian action noise 0.15 -> 0.02 over the first half (the algo group's default
-  # strategy; the thesis's param_noise did not do better and its adaptation made updates ~5x
-  # slower here, docs/highway.md).
-  exploration:
-    std: 0.15
-    std_final: 0.02
-    anneal: 0.5
+  # Exploration: the algo group's default strategy (gaussian) with this preset's noise,
+  # 0.15 -> 0.02 over the first half (the thesis's param_noise did not do better and its
+  # adaptation made updates ~5x slower here, docs/highway.md). Those values live in
+  # conf/preset/exploration/<strategy>/highway_*.yaml, chosen with the strategy, so that
+  # algo/exploration=gaussian|ou|param_noise all compose with this preset.
