@@ -13,20 +13,22 @@ step, sigmoid (5.5, 5.8, 5.11, 5.13), ``maddpg`` (the baseline of 5.6, 5.9, 5.12
 Sweeps run with the joblib launcher, 2 jobs at a time (``-- hydra.launcher.n_jobs=1`` for one),
 into ``<runs>/<env>/<group>`` (``--runs``, default ``outputs/thesis``; a folder outside the
 clone keeps the checkpoints when the clone is laid anew): run the same command again and a
-cut-off sweep continues where it stopped (README "Sweeps").
-``plot`` writes ``results/thesis/<env>/<group>/`` (``smarl-plot``: PNG, CSV, markdown) and the
-comparison ``results/thesis/<env>/compare/``: MADDPG, the best static and the best scheduled
-SMARL group (highest mean final leader return), plus ``exact``, with the config and seeds of
-every run in the tables.
+cut-off sweep continues where it stopped (docs/running.md "Sweeps").
+``plot`` writes, from the runs that have finished, ``results/thesis/<env>/<group>/``
+(``smarl-plot``: the figure titled with its thesis number, the final-return table, and
+``curves_eval_return.csv`` with every run's evaluation curve, from which ``smarl-plot <csv>``
+redraws the figure without the run folders) and the comparison
+``results/thesis/<env>/compare/``: MADDPG, the best static and the
+best scheduled SMARL group (highest mean final leader return), plus ``exact``.
 """
 
 from __future__ import annotations
 
 import argparse
-import csv
 import subprocess
 import sys
 from pathlib import Path
+from typing import Any
 
 SEEDS = "seed=0,1,2"
 GROUPS: dict[str, list[str]] = {
@@ -75,33 +77,66 @@ def run_group(env: str, group: str, extra: list[str]) -> None:
     subprocess.run(command, check=True, cwd=ROOT)
 
 
-def plot(folders: list[Path], out: Path) -> Path:
-    command = [str(BIN / "smarl-plot"), *map(str, folders), "--out", str(out)]
-    subprocess.run(command, check=True, cwd=ROOT)
-    return out / "final_eval_return.csv"
+# The thesis's figure for each env and group ("compare": MADDPG beside the best static and the
+# best scheduled SMARL group, and our exact-gradient row).
+FIGURES = {
+    "highway_easy": {"static": "5.4", "schedules": "5.5", "compare": "5.6"},
+    "highway_hard": {"static": "5.7", "schedules": "5.8", "compare": "5.9"},
+    "predator_prey": {"static": "5.10", "schedules": "5.11", "compare": "5.12"},
+    "keep_away": {"schedules": "5.13", "compare": "5.14"},
+}
+WHAT = {
+    "static": "SMARL with static alpha",
+    "schedules": "SMARL with variable alpha",
+    "compare": "MADDPG vs SMARL static alpha vs SMARL variable alpha",
+}
 
 
-def best_group(env: str, group: str, table: Path) -> list[Path]:
+def finished_runs(env: str, group: str) -> list[Path]:
+    """The group's run folders whose run has ended (``summary.json``): a run still training
+    has no final point yet."""
+    from smarl.plot import find_runs
+
+    return [p for p in find_runs(sweep_dir(env, group)) if (p / "summary.json").is_file()]
+
+
+def title(env: str, group: str) -> str:
+    number = FIGURES.get(env, {}).get(group)
+    name = f"{env}: {WHAT.get(group, group)}"
+    return f"{name} (thesis Figure {number})" if number else name
+
+
+def plot(env: str, group: str, runs: list[Path]) -> list[dict[str, Any]]:
+    """Figure, final-return table and curves CSV of ``runs`` into the group's results folder;
+    the table's rows."""
+    from smarl.plot import plot_folder
+
+    result = plot_folder(runs, results_dir(env, group), title=title(env, group))
+    runs_groups = f"{result['runs']} runs in {result['groups']} groups"
+    print(f"{env}/{group}: {runs_groups} -> {result['figure']}")
+    return result["rows"]
+
+
+def best_group(runs: list[Path], rows: list[dict[str, Any]]) -> list[Path]:
     """The run folders of the group with the highest mean final leader return."""
-    from smarl.plot import find_runs, group_keys, group_label, load_run
+    from smarl.plot import group_keys, group_label, load_run
 
-    rows = [r for r in csv.DictReader(open(table)) if r["level"] == "0"]
-    best = max(rows, key=lambda r: float(r["final_mean"]))["group"]
-    runs = [load_run(p) for p in find_runs(sweep_dir(env, group))]
-    keys = group_keys(runs)
-    return [run.folder for run in runs if group_label(run, keys) == best]
+    best = max((r for r in rows if r["level"] == 0), key=lambda r: r["final_mean"])["group"]
+    loaded = [load_run(p) for p in runs]
+    keys = group_keys(loaded)
+    return [run.folder for run in loaded if group_label(run, keys) == best]
 
 
 def plot_env(env: str) -> None:
-    done = [g for g in GROUPS if sweep_dir(env, g).is_dir()]
-    tables = {g: plot([sweep_dir(env, g)], results_dir(env, g)) for g in done}
     compare: list[Path] = []
-    for group in done:
-        if group in ("static", "schedules"):
-            compare += best_group(env, group, tables[group])
-        else:
-            compare.append(sweep_dir(env, group))
-    plot(compare, results_dir(env, "compare"))
+    for group in GROUPS:
+        runs = finished_runs(env, group)
+        if not runs:
+            continue
+        rows = plot(env, group, runs)
+        compare += best_group(runs, rows) if group in ("static", "schedules") else runs
+    if compare:
+        plot(env, "compare", compare)
 
 
 def main(argv: list[str] | None = None) -> None:

@@ -93,6 +93,22 @@ def test_plot_figure_and_final_return_table(sweep):
     assert sum(line.startswith("| algo=") for line in table) == 4
 
 
+def test_figures_and_tables_regenerate_from_the_curves_csv(sweep, tmp_path):
+    """The committed curves (``curves_eval_return.csv`` and its ``_runs.json``) give the same
+    groups, final table and curves without the run folders."""
+    from smarl.plot import plot_folder
+
+    first = plot_folder(sweep, tmp_path / "from_runs")
+    curves = first["curves"]
+    assert curves.read_text().splitlines()[0] == "run,role,level,step,value"
+    again = plot_folder(curves, tmp_path / "from_csv")
+    for key in ("markdown", "csv", "curves"):
+        assert again[key].read_text() == first[key].read_text(), key
+    assert again["figure"].is_file() and (again["groups"], again["runs"]) == (2, 4)
+    twice = plot_folder([curves, again["curves"]], tmp_path / "twice")
+    assert twice["runs"] == 4  # a run found in two files is one run
+
+
 def test_diagnostics_table_averages_the_leaders_diagnostics_over_training_and_seeds(sweep):
     """Tables 4.1/4.2: only SMARL logs L_p, L_f, g_p, g_f; checked against the raw scalars."""
     import csv

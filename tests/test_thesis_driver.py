@@ -48,5 +48,7 @@ def test_a_group_runs_resumes_and_plots(tmp_path: Path) -> None:
     thesis(tmp_path, "plot", "market")
     results = tmp_path / "results" / "market"
     assert (results / "maddpg" / "eval_return.png").is_file()
+    curves = (results / "maddpg" / "curves_eval_return.csv").read_text().splitlines()
+    assert len(curves) == 1 + 3 * 2 * 2  # header + 3 seeds x 2 roles x 2 evaluations
     table = (results / "compare" / "final_eval_return.csv").read_text()
     assert table.count("\n") == 3 and table.count(",3,0 1 2,") == 2  # a row per role, 3 seeds

@@ -14,6 +14,11 @@ steps, one panel for the leaders (level-0 roles) and one for the followers (all 
 a panel shows the mean over its roles). The final returns (the last point of each curve: the
 final evaluation) go to a CSV and a markdown table, per group and role.
 
+Beside the figure, ``curves_<tag>.csv`` holds every run's curve (one row per run, role and
+step, with the run's group keys and seed), so the figures regenerate from committed data without
+the event files: ``smarl-plot results/.../curves_eval_return.csv --out ...`` reads it instead of
+run folders (the same figure and tables).
+
 ``--diagnostics`` instead tabulates SMARL's leader diagnostics (SPEC 3.5; thesis Tables 4.1,
 4.2): per group, the mean over training of ``L_p``, ``L_f``, ``||g_p||_1`` and ``||g_f||_1`` of
 the leaders (level-0 roles), mean +- std over seeds; runs of different structures (e.g. N = 3,
@@ -209,7 +214,7 @@ def panels_of(run: RunData) -> list[tuple[str, list[str]]]:
     return panels
 
 
-def plot_groups(groups: Sequence[Group], tag: str, path: Path) -> None:
+def plot_groups(groups: Sequence[Group], tag: str, path: Path, title: str | None = None) -> None:
     """Mean +- std over each group's runs of ``tag``, a panel per hierarchy part."""
     import matplotlib
 
@@ -233,7 +238,7 @@ def plot_groups(groups: Sequence[Group], tag: str, path: Path) -> None:
         ax.set_ylabel(f"episode return ({tag})")
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
-    fig.suptitle(f"{tag}: mean ± std over seeds", fontsize=11)
+    fig.suptitle(title or f"{tag}: mean ± std over seeds", fontsize=11)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -331,19 +336,85 @@ def diagnostics_table(folder: str | Path, out: str | Path | None = None) -> dict
     return {"csv": csv_path, "markdown": md_path, "groups": len(rows), "runs": len(runs)}
 
 
+CURVE_FIELDS = ("run", "role", "level", "step", "value")
+
+
+def run_id(run: RunData) -> str:
+    """``<sweep>/<job>``: unique across the folders of one comparison."""
+    return f"{run.folder.parent.name}/{run.folder.name}"
+
+
+def runs_sidecar(path: Path) -> Path:
+    return path.with_name(path.stem + "_runs.json")
+
+
+def write_curves(runs: Sequence[RunData], tag: str, path: Path) -> None:
+    """Every run's ``tag`` curve per role, one row per step, and beside it
+    (``<name>_runs.json``) each run's flattened config, from which :func:`read_curves`
+    rebuilds the same groups."""
+    with open(path, "w", newline="") as handle:
+        writer = csv.writer(handle)
+        writer.writerow(CURVE_FIELDS)
+        for run in runs:
+            for role, level in zip(run.roles, run.levels, strict=True):
+                curve = run.role_curve(tag, role)
+                for step, value in zip(curve.steps, curve.values, strict=True) if curve else ():
+                    writer.writerow((run_id(run), role, level, int(step), repr(float(value))))
+    configs = {run_id(run): run.config for run in runs}
+    runs_sidecar(path).write_text(json.dumps(configs, indent=1, sort_keys=True, default=str))
+
+
+def read_curves(path: str | Path, tag: str) -> list[RunData]:
+    """The runs of a ``curves_<tag>.csv`` and its ``_runs.json`` (:func:`write_curves`)."""
+    path = Path(path)
+    configs = json.loads(runs_sidecar(path).read_text())
+    roles: dict[str, dict[str, tuple[int, list[int], list[float]]]] = {}
+    with open(path, newline="") as handle:
+        for row in csv.DictReader(handle):
+            points = roles.setdefault(row["run"], {}).setdefault(
+                row["role"], (int(row["level"]), [], [])
+            )
+            points[1].append(int(row["step"]))
+            points[2].append(float(row["value"]))
+    runs = []
+    for name, per_role in roles.items():
+        scalars = {
+            f"{tag}/{role}": Curve(np.array(steps, dtype=np.int64), np.array(values))
+            for role, (_, steps, values) in per_role.items()
+        }
+        levels = [level for level, _, _ in per_role.values()]
+        runs.append(RunData(Path(name), configs[name], list(per_role), levels, scalars))
+    return runs
+
+
+def load_runs(folders: Sequence[str | Path], tag: str) -> list[RunData]:
+    """The runs below each folder (run folders with ``tb/``) or in each curves CSV."""
+    runs: dict[str, RunData] = {}
+    for folder in folders:
+        if str(folder).endswith(".csv"):
+            found = read_curves(folder, tag)
+        else:
+            found = [load_run(path) for path in find_runs(folder)]
+        for run in found:
+            runs.setdefault(run_id(run), run)
+    if not runs:
+        raise FileNotFoundError(
+            f"no run folders (with .hydra/config.yaml and tb/) or curves in {folders[0]}"
+        )
+    return list(runs.values())
+
+
 def plot_folder(
     folder: str | Path | Sequence[str | Path],
     out: str | Path | None = None,
     tag: str = "eval/return",
+    title: str | None = None,
 ) -> dict[str, Any]:
     """Figures and tables for the runs below ``folder`` (or below each of several folders, e.g.
-    to compare groups of different sweeps); returns the paths written."""
+    to compare groups of different sweeps; or in curves CSVs); returns the paths written."""
     folders = [folder] if isinstance(folder, str | Path) else list(folder)
-    run_folders = sorted({run for f in folders for run in find_runs(f)})
+    runs = load_runs(folders, tag)
     folder = folders[0]
-    if not run_folders:
-        raise FileNotFoundError(f"no run folders (with .hydra/config.yaml and tb/) in {folder}")
-    runs = [load_run(path) for path in run_folders]
     structures = {(tuple(r.roles), tuple(r.levels)) for r in runs}
     if len(structures) > 1:
         raise ValueError(
@@ -353,18 +424,22 @@ def plot_folder(
     if not any(run.role_curve(tag, run.roles[0]) for run in runs):
         raise ValueError(f"no run in {folder} has the scalar {tag!r}")
     keys, groups = make_groups(runs)
-    out = Path(out) if out is not None else Path(folder) / "plots"
+    out = Path(out) if out is not None else Path(folder).with_suffix("") / "plots"
     out.mkdir(parents=True, exist_ok=True)
     stem = tag.replace("/", "_")
     figure = out / f"{stem}.png"
     csv_path, md_path = out / f"final_{stem}.csv", out / f"final_{stem}.md"
-    plot_groups(groups, tag, figure)
+    curves_path = out / f"curves_{stem}.csv"
+    plot_groups(groups, tag, figure, title)
     rows = final_rows(groups, keys, tag)
     write_tables(rows, csv_path, md_path, tag)
+    if not any(Path(f).resolve() == curves_path.resolve() for f in folders):
+        write_curves(runs, tag, curves_path)
     return {
         "figure": figure,
         "csv": csv_path,
         "markdown": md_path,
+        "curves": curves_path,
         "groups": len(groups),
         "runs": len(runs),
         "rows": rows,
@@ -382,6 +457,7 @@ def main(argv: Sequence[str] | None = None) -> None:
     parser.add_argument(
         "--tag", default="eval/return", help="scalar to plot (default: %(default)s)"
     )
+    parser.add_argument("--title", default=None, help="the figure's title")
     parser.add_argument(
         "--diagnostics",
         action="store_true",
@@ -394,13 +470,13 @@ def main(argv: Sequence[str] | None = None) -> None:
             print(f"{result['runs']} runs in {result['groups']} groups")
             print(Path(result["markdown"]).read_text(), end="")
             return
-        result = plot_folder(args.folder, args.out, args.tag)
+        result = plot_folder(args.folder, args.out, args.tag, args.title)
     except (FileNotFoundError, ValueError) as err:
         print(f"smarl-plot: error: {err}", file=sys.stderr)
         sys.exit(2)
     print(f"{result['runs']} runs in {result['groups']} groups")
     print(Path(result["markdown"]).read_text(), end="")
-    for key in ("figure", "csv", "markdown"):
+    for key in ("figure", "csv", "markdown", "curves"):
         print(f"  {key}: {result[key]}")
 
 
