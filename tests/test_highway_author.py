@@ -1,7 +1,9 @@
 """The thesis author's highway dynamics (SPEC 5.4, ``dynamics=author``) on hand-made states:
 lateral motion and its clamp, axis-aligned collisions, obstacles that never rear-end a
-learner, the starting scene, respawns, easy vs hard offsets, rate actions, the early stop of
-a step's substeps and the leader's controls in the followers' observations."""
+learner, the starting scene, obstacle streams (a successor 60-90 ahead, the old obstacle kept
+until the last learner has passed it, slots), the per-lane obstacle observation, easy vs hard
+offsets, rate actions, the early stop of a step's substeps, the first substep's collision
+check, the observed lateral speed and the leader's controls in the followers' observations."""
 
 from __future__ import annotations
 
@@ -10,7 +12,8 @@ import math
 import pytest
 import torch
 
-from smarl.envs.highway import HighwayConfig, HighwayEnv
+from smarl.config import ConfigError
+from smarl.envs.highway import AuthorDynamics, HighwayConfig, HighwayEnv, HighwayHardConfig
 
 DT = 1.0 / 36.0
 STEP_SECONDS = 9 * DT
@@ -118,7 +121,7 @@ def test_an_obstacle_drives_at_the_nearest_slower_learner_ahead_in_its_lane() ->
     env = make_env(n_agents=2, n_obstacles=1, n_observed_obstacles=1)
     env.set_state(
         x=torch.tensor([[60.0, 54.0, 50.0]]),
-        y=torch.tensor([[3.75, 3.9, 3.75]]),  # both learners nearest to lane 1's centre
+        y=torch.tensor([[1.25, 1.4, 1.25]]),  # both learners nearest to lane 0's centre
         speed=torch.tensor([[2.0, 6.5, 7.0]]),
         cruise_speed=7.0,
         acceleration=0.0,
@@ -159,16 +162,128 @@ def test_episodes_start_at_rest_in_the_authors_formation() -> None:
     assert s.x[:, :5].unique(dim=0).tolist() == [[10.0, 10.0, 7.5, 5.0, 5.0]]
     assert s.y[:, :5].unique(dim=0).tolist() == [[1.25, 6.25, 3.75, 1.25, 6.25]]
     assert (s.speed[:, :5] == 0).all()
-    # obstacle k in lane k, 70-100 ahead of the leader (x = 10), 5-7 m/s
-    assert s.y[:, 5:].unique(dim=0).tolist() == [[1.25, 3.75, 6.25]]
-    assert ((s.x[:, 5:] >= 80.0) & (s.x[:, 5:] <= 110.0)).all()
-    assert ((s.speed[:, 5:] >= 5.0) & (s.speed[:, 5:] <= 7.0)).all()
-    assert torch.equal(s.cruise_speed, s.speed[:, 5:])
+    # one current obstacle per stream k, in its first slot k, in lane k, 60-90 ahead of the
+    # leader (x = 10, the author's uniform(70, 100) in a frame holding it at 10), 5-7 m/s
+    assert env.n_slots == 3 * 4 and s.x.shape == (256, 5 + 12)
+    assert s.current[:, :3].all() and s.active[:, :3].all() and not s.active[:, 3:].any()
+    assert s.y[:, 5:8].unique(dim=0).tolist() == [[1.25, 3.75, 6.25]]
+    assert ((s.x[:, 5:8] >= 70.0) & (s.x[:, 5:8] <= 100.0)).all()
+    assert s.x[:, 5:8].min() < 72.0 and s.x[:, 5:8].max() > 98.0
+    assert ((s.speed[:, 5:8] >= 5.0) & (s.speed[:, 5:8] <= 7.0)).all()
+    assert torch.equal(s.cruise_speed[:, :3], s.speed[:, 5:8])
+    assert (s.x[:, 8:] == -1.0e6).all() and (s.speed[:, 8:] == 0).all()  # inactive slots
     assert env.vehicle_of_role[:, 0].eq(0).all()  # tie at x = 10: the lower index leads
 
 
-def test_obstacles_left_behind_the_leader_are_respawned_in_their_lane() -> None:
-    env = make_env(n_agents=2, n_obstacles=3, n_observed_obstacles=3)
+def scene(env: HighwayEnv, **values) -> None:
+    """A hand-made state at rest unless given; obstacles given as (slot, x, y, speed, current)."""
+    obstacles = values.pop("obstacles", [])
+    n = env.n_agents
+    state = {"speed": 0.0, "acceleration": 0.0, "steering": 0.0, **values}
+    env.set_state(**state)
+    s = env.state
+    s.x[:, n:] = -1.0e6
+    s.speed[:, n:] = 0.0
+    s.cruise_speed[:] = 0.0
+    s.active[:] = False
+    s.current[:] = False
+    for slot, x, y, speed, current in obstacles:
+        s.x[:, n + slot], s.y[:, n + slot] = x, y
+        s.speed[:, n + slot] = s.cruise_speed[:, slot] = speed
+        s.active[:, slot], s.current[:, slot] = True, current
+    env.set_state()
+
+
+def test_a_current_obstacle_left_behind_gets_a_successor_and_stays_on_the_road() -> None:
+    """Stream 0's current obstacle ends the step 13.5 m behind the leader (> 12.375): a new one is
+    spawned 60-90 ahead of the leader in lane 0, in the stream's next slot (3); the old one
+    stays on the road, as the follower has not passed it, slowed to min(its speed, the new
+    one's). Stream 1's, 11 m behind, stays current."""
+    env = make_env(64, n_agents=2, n_obstacles=3, n_observed_obstacles=3)
+    scene(
+        env,
+        x=torch.tensor([[100.0, 50.0]]),
+        y=torch.tensor([[3.75, 6.25]]),
+        obstacles=[
+            (0, 85.0, 1.25, 6.0, True),
+            (1, 89.0, 3.75, 0.0, True),
+            (2, 150.0, 6.25, 6.0, True),
+        ],
+    )
+    hold(env, 1)
+    s = env.state
+    assert s.x[:, 2].tolist() == pytest.approx([85.0 + 6.0 * STEP_SECONDS] * 64)
+    assert s.active[:, 0].all() and not s.current[:, 0].any()  # old: on the road
+    assert s.active[:, 3].all() and s.current[:, 3].all()  # the new current one of stream 0
+    assert ((s.x[:, 5] >= 160.0) & (s.x[:, 5] <= 190.0)).all() and (s.y[:, 5] == 1.25).all()
+    new_speed = s.cruise_speed[:, 3]
+    assert ((new_speed >= 5.0) & (new_speed <= 7.0)).all() and new_speed.std() > 0.2
+    assert torch.equal(s.cruise_speed[:, 0], torch.minimum(new_speed, torch.tensor(6.0)))
+    assert (s.x[:, 3] == 89.0).all() and s.current[:, 1].all()  # 11 m behind: kept
+    assert not s.active[:, 4:].any() and env.dropped_obstacles == 0
+
+
+@pytest.mark.parametrize(("gap", "removed"), [(14.3, False), (14.45, True)])
+def test_an_old_obstacle_leaves_the_road_once_the_last_learner_is_14_375_past_it(
+    gap: float, removed: bool
+) -> None:
+    env = make_env(n_agents=2, n_obstacles=1, n_observed_obstacles=1)
+    scene(
+        env,
+        x=torch.tensor([[200.0, 100.0]]),
+        y=torch.tensor([[3.75, 6.25]]),
+        obstacles=[(0, 250.0, 1.25, 0.0, True), (1, 100.0 - gap, 1.25, 0.0, False)],
+    )
+    hold(env, 1)
+    s = env.state
+    assert s.active[0, 1].item() is not removed
+    assert s.x[0, 3].item() == (-1.0e6 if removed else pytest.approx(100.0 - gap))
+    assert s.current[0, 0] and s.x[0, 2].item() == 250.0  # the current one: untouched
+
+
+def test_an_obstacle_due_and_already_passed_by_every_learner_leaves_at_once() -> None:
+    """Both learners 15 m past stream 0's current obstacle: its successor takes its place at
+    once, as the author removes it in the same frame."""
+    env = make_env(n_agents=2, n_obstacles=1, n_observed_obstacles=1)
+    scene(
+        env,
+        x=torch.tensor([[100.0, 100.0]]),
+        y=torch.tensor([[3.75, 6.25]]),
+        obstacles=[(0, 85.0, 1.25, 0.0, True)],
+    )
+    hold(env, 1)
+    s = env.state
+    assert s.active[0].tolist() == [True, False, False, False]  # the new one in the freed slot
+    assert 160.0 <= s.x[0, 2].item() <= 190.0 and s.current[0, 0]
+
+
+def test_a_full_stream_gives_up_the_old_obstacle_farthest_from_every_learner() -> None:
+    """Two slots, both in use, and the current obstacle falls behind the leader: the old
+    obstacle 30 m from the nearest learner gives its slot up, not the one next to the
+    follower (counted in ``dropped_obstacles``)."""
+    env = make_env(
+        n_agents=2,
+        n_obstacles=1,
+        n_observed_obstacles=1,
+        author=AuthorDynamics(slots_per_obstacle=2),
+    )
+    scene(
+        env,
+        x=torch.tensor([[100.0, 40.0]]),
+        y=torch.tensor([[3.75, 6.25]]),
+        obstacles=[(0, 87.0, 1.25, 0.0, True), (1, 70.0, 1.25, 0.0, False)],
+    )
+    hold(env, 1)
+    s = env.state
+    assert s.active[0].tolist() == [True, True] and s.current[0].tolist() == [False, True]
+    assert s.x[0, 2].item() == 87.0 and 160.0 <= s.x[0, 3].item() <= 190.0
+    assert env.dropped_obstacles == 1
+
+
+def test_one_slot_per_obstacle_respawns_the_obstacle_itself() -> None:
+    """``author.slots_per_obstacle=1`` with the 70-100 spawn: the env before issue 33."""
+    before = AuthorDynamics(slots_per_obstacle=1, obstacle_spawn_min=70.0, obstacle_spawn_max=100.0)
+    env = make_env(n_agents=2, n_obstacles=3, n_observed_obstacles=3, author=before)
     env.set_state(
         x=torch.tensor([[100.0, 50.0, 87.0, 89.0, 150.0]]),
         y=torch.tensor([[3.75, 6.25, 1.25, 3.75, 6.25]]),
@@ -182,20 +297,130 @@ def test_obstacles_left_behind_the_leader_are_respawned_in_their_lane() -> None:
     assert 170.0 <= x[2].item() <= 200.0 and y[2].item() == 1.25  # 13 m behind: respawned
     assert x[3].item() == 89.0  # 11 m behind the leader: kept, though far behind no one else
     assert x[4].item() == pytest.approx(150.0 + 6.0 * STEP_SECONDS)
+    assert env.state.active.all() and env.dropped_obstacles == 1
 
 
-@pytest.mark.parametrize(("offset", "centred"), [(0.0, True), (0.65, False)])
+def test_inactive_slots_wait_far_away_and_are_never_observed() -> None:
+    """Each stream's current obstacle in lanes 0-2 and nothing else: the 9 inactive slots wait
+    at x = -1e6 (so no learner is ever near one), and each lane shows its current obstacle,
+    also to a learner far ahead of every obstacle (|dx| 1e6 of an inactive slot loses)."""
+    env = make_env(n_agents=1, n_obstacles=3, n_observed_obstacles=3)
+    for learner_x, expected in ((50.0, [30.0, 40.0, 20.0]), (5000.0, [-100.0] * 3)):
+        scene(
+            env,
+            x=torch.tensor([[learner_x]]),
+            y=torch.tensor([[3.75]]),
+            obstacles=[
+                (0, 80.0, 1.25, 0.0, True),
+                (1, 90.0, 3.75, 0.0, True),
+                (2, 70.0, 6.25, 0.0, True),
+            ],
+        )
+        s = env.state
+        assert (s.x[0, 4:] == -1.0e6).all() and not s.active[0, 3:].any()
+        assert not env.crashed_vehicles().any()
+        seen = env.observe()[0][0, 6 : 6 + 12].view(3, 4)
+        assert (seen[:, 0] * 100.0).tolist() == pytest.approx(expected)  # clipped at 100 m
+        assert (seen[:, 1] * 7.5).tolist() == pytest.approx([-2.5, 0.0, 2.5])  # lanes in order
+
+
+@pytest.mark.parametrize("mode", ["per_lane", "nearest"])
+def test_obstacles_are_observed_per_lane_by_abs_dx_or_nearest_first(mode: str) -> None:
+    """Lane 0 holds its current obstacle 30 m ahead and an old one 8 m behind: per lane the
+    old one is seen there (|dx| 8 < 30); lanes 1 and 2 in order. ``nearest`` (before issue 33):
+    the three nearest by distance, nearest first."""
+    env = make_env(n_agents=1, n_obstacles=3, n_observed_obstacles=3, obstacle_observation=mode)
+    scene(
+        env,
+        x=torch.tensor([[50.0]]),
+        y=torch.tensor([[3.75]]),
+        obstacles=[
+            (0, 80.0, 1.25, 0.0, True),
+            (1, 62.0, 3.75, 0.0, True),
+            (2, 55.0, 6.25, 0.0, True),
+            (3, 42.0, 1.25, 0.0, False),
+        ],
+    )
+    obs = env.observe()[0][0]
+    seen = obs[6 : 6 + 12].view(3, 4)
+    if mode == "per_lane":
+        assert (seen[:, 0] * 100.0).tolist() == pytest.approx([-8.0, 12.0, 5.0])
+        assert (seen[:, 1] * 7.5).tolist() == pytest.approx([-2.5, 0.0, 2.5])
+    else:
+        assert (seen[:, 0] * 100.0).tolist() == pytest.approx([5.0, -8.0, 12.0])
+
+
+def test_obstacles_per_lane_need_the_author_dynamics() -> None:
+    with pytest.raises(ConfigError, match="per_lane needs dynamics=author"):
+        HighwayEnv(HighwayConfig(dynamics="bicycle", obstacle_observation="per_lane"), 1)
+
+
+@pytest.mark.parametrize(("offset", "centred"), [(0.0, True), (0.625, False)])
 def test_easy_obstacles_are_centred_and_hard_ones_offset(offset: float, centred: bool) -> None:
     env = make_env(512, n_obstacles=3, n_observed_obstacles=3, obstacle_offset=offset)
     env.reset(seed=0)
     lane_centres = torch.tensor([1.25, 3.75, 6.25])
-    deviation = env.state.y[:, 1:] - lane_centres
+    deviation = env.state.y[:, 1:4] - lane_centres  # the current obstacles
     if centred:
         assert (deviation == 0).all()
     else:
-        assert deviation.abs().max().item() <= 0.65 and deviation.abs().mean().item() > 0.2
+        assert deviation.abs().max().item() <= 0.625 and deviation.abs().max().item() > 0.6
+        assert deviation.abs().mean().item() > 0.2
         # still inside the own lane: the 1.1875 m car stays within its 2.5 m lane
         assert (deviation.abs() + WIDTH / 2 <= 1.25 + 1e-6).all()
+    assert HighwayHardConfig().obstacle_offset == 0.625  # the author's uniform(-20, 20) px
+
+
+@pytest.mark.parametrize("check", [True, False])
+@pytest.mark.parametrize("t", [0, 1])
+def test_the_first_substep_after_a_reset_is_checked_unless_switched_off(check: bool, t: int):
+    """The learner starts 1.9 m ahead of an obstacle in its lane (an overlap) and leaves it
+    within the first substep of 20 m/s: only that substep's check can see the overlap. The
+    author's code checks it (his lock is released before the check); the switch skips it
+    in a copy's first step after a reset (t = 0)."""
+    env = make_env(
+        n_obstacles=1, n_observed_obstacles=1, author=AuthorDynamics(check_first_substep=check)
+    )
+    scene(
+        env,
+        x=torch.tensor([[101.9]]),
+        y=torch.tensor([[1.25]]),
+        speed=20.0,
+        obstacles=[(0, 100.0, 1.25, 5.0, True)],
+        t=t,
+    )
+    step = env.step([torch.zeros(1, 2)])
+    assert step.terminated.item() is (check or t > 0)
+
+
+def test_observed_lateral_speed_is_the_authors_half_of_the_one_that_moves_the_car() -> None:
+    """The author observes vy = -w in his frame, w = v tan(d) / L, while the car moves at 2 w
+    in the same direction; ours, in the mirrored frame: +w towards larger y (the direction it
+    moves). ``observe_full_lateral_speed`` shows 2 w (before issue 33)."""
+    delta = math.radians(10.0)
+    w = 8.0 * math.tan(delta) / WHEELBASE
+    for full, seen in ((False, w), (True, 2.0 * w)):
+        env = make_env(
+            n_agents=2,
+            n_obstacles=1,
+            n_observed_obstacles=1,
+            author=AuthorDynamics(observe_full_lateral_speed=full),
+        )
+        scene(
+            env,
+            x=torch.tensor([[10.0, 0.0]]),
+            y=torch.tensor([[3.75, 1.25]]),
+            speed=8.0,
+            steering=torch.tensor([[delta, 0.0]]),
+            obstacles=[(0, 60.0, 6.25, 5.0, True)],
+        )
+        leader, follower = env.observe()
+        assert leader[0, 5].item() == pytest.approx(seen / 20.0)  # own vy / max_speed
+        assert follower[0, 6 + 3].item() == pytest.approx(seen / 20.0)  # relative vy of it
+        assert leader[0, 6 + 4 + 3].item() == pytest.approx(-seen / 20.0)  # obstacle vy 0
+        y_before = env.state.y[0, 0].item()
+        hold(env, 1)
+        assert env.state.y[0, 0].item() - y_before == pytest.approx(2 * w * STEP_SECONDS, abs=1e-5)
 
 
 def test_followers_observe_the_leaders_acceleration_and_steering() -> None:
@@ -216,25 +441,6 @@ def test_followers_observe_the_leaders_acceleration_and_steering() -> None:
     assert bicycle.spec.obs_dims == (6 + 4 * 2 + 4 * 3,) * 3  # today's observation
     on = HighwayEnv(HighwayConfig(dynamics="bicycle", observe_leader_controls=True), 1)
     assert on.spec.obs_dims == (6 + 4 + 12 + 2,) * 2
-
-
-def test_observed_lateral_speed_is_the_one_that_moves_the_car() -> None:
-    env = make_env(n_agents=2)
-    delta = math.radians(10.0)
-    env.set_state(
-        x=torch.tensor([[10.0, 0.0]]),
-        y=torch.tensor([[3.75, 1.25]]),
-        speed=8.0,
-        acceleration=0.0,
-        steering=torch.tensor([[delta, 0.0]]),
-    )
-    lateral = 2.0 * 8.0 * math.tan(delta) / WHEELBASE
-    leader, follower = env.observe()
-    assert leader[0, 5].item() == pytest.approx(lateral / 20.0)  # own vy / max_speed
-    assert follower[0, 6 + 3].item() == pytest.approx(lateral / 20.0)  # relative vy of it
-    y_before = leader[0, OWN_Y].item() * 3.75 + 3.75
-    hold(env, 1)
-    assert env.state.y[0, 0].item() - y_before == pytest.approx(lateral * STEP_SECONDS, abs=1e-5)
 
 
 def test_unknown_dynamics_lists_the_valid_ones() -> None:

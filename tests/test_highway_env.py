@@ -10,7 +10,7 @@ import torch
 from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 
-from smarl.envs.highway import HighwayConfig, HighwayEnv, descending_ranks
+from smarl.envs.highway import HighwayConfig, HighwayEnv, HighwayHardConfig, descending_ranks
 from smarl.registry import BENCH_REFERENCES, ENVS
 
 CONF = Path(__file__).resolve().parents[1] / "conf"
@@ -146,13 +146,14 @@ def test_episode_is_truncated_after_240_steps_and_reset() -> None:
 
 
 def lane_offsets(env: HighwayEnv) -> torch.Tensor:
-    y = env.state.y[:, env.n_agents :]
+    """Offsets of the obstacles on the road (author: the active slots) from a lane centre."""
+    y = env.state.y[:, env.n_agents :][env.state.active]
     return (y / 2.5 - (y / 2.5).floor() - 0.5) * 2.5
 
 
 def test_easy_obstacles_are_centred_and_hard_ones_offset() -> None:
     easy = ENVS.build("highway_easy", HighwayConfig(name="highway_easy"), 256)
-    hard = ENVS.build("highway_hard", HighwayConfig(name="highway_hard", obstacle_offset=0.65), 256)
+    hard = ENVS.build("highway_hard", HighwayHardConfig(), 256)
     for env in (easy, hard):
         env.reset(seed=0)
     offsets = {"easy": [lane_offsets(easy)], "hard": [lane_offsets(hard)]}
@@ -165,7 +166,7 @@ def test_easy_obstacles_are_centred_and_hard_ones_offset() -> None:
     offsets["hard"].append(lane_offsets(hard))
     for easy_offset, hard_offset in zip(offsets["easy"], offsets["hard"], strict=True):
         assert easy_offset.abs().max().item() < 1e-5
-        assert hard_offset.abs().max().item() <= 0.65 + 1e-5
+        assert hard_offset.abs().max().item() <= 0.625 + 1e-5
         assert hard_offset.abs().mean().item() > 0.2 and hard_offset.abs().max().item() > 0.55
     with pytest.raises(ValueError, match="obstacle_offset"):
         make_env(obstacle_offset=0.7)  # would push a 1.2 m obstacle out of its 2.5 m lane
@@ -205,7 +206,7 @@ def test_reset_is_seeded_and_state_dict_restores_the_env() -> None:
     assert torch.equal(a, torch.stack(env.step(actions).obs))
 
 
-@pytest.mark.parametrize(("name", "offset"), [("highway_easy", 0.0), ("highway_hard", 0.65)])
+@pytest.mark.parametrize(("name", "offset"), [("highway_easy", 0.0), ("highway_hard", 0.625)])
 def test_yaml_configs_compose_against_the_schema(name: str, offset: float) -> None:
     with initialize_config_dir(config_dir=str(CONF), version_base=None):
         cfg = compose(overrides=[f"+env={name}"])
@@ -268,10 +269,9 @@ def test_evaluation_info_counts_the_first_episode_of_each_copy() -> None:
 
 def test_highway_hard_is_hard_outside_yaml_too() -> None:
     """The registered config of highway_hard has the hard obstacles (not only its YAML)."""
-    from smarl.envs.highway import HighwayHardConfig
     from smarl.envs.pettingzoo_api import make_parallel_env
 
     assert ENVS.config("highway_hard") is HighwayHardConfig
-    assert ENVS.config("highway_hard")().obstacle_offset == 0.65
+    assert ENVS.config("highway_hard")().obstacle_offset == 0.625  # the author's +-20 px
     assert ENVS.config("highway_easy")().obstacle_offset == 0.0
-    assert make_parallel_env("highway_hard").env.cfg.obstacle_offset == 0.65
+    assert make_parallel_env("highway_hard").env.cfg.obstacle_offset == 0.625

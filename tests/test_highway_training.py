@@ -262,7 +262,7 @@ def test_highway_preset(compose) -> None:
     bicycle variant's stabilisers; command-line keys win over the preset."""
     cfg = compose(["algo=smarl", "env=highway_hard", "schedule=linear"])  # the design card
     assert (cfg.algo.name, cfg.env.name, cfg.schedule.name) == ("smarl", "highway_hard", "linear")
-    assert cfg.env.obstacle_offset == 0.65  # hard obstacles
+    assert cfg.env.obstacle_offset == 0.625  # hard obstacles (the author's +-20 px)
     assert cfg.env.dynamics == "author" and cfg.env.action_mode == "direct"
     model = cfg.algo.model
     assert list(model.actor_hidden) == [128] * 2 and list(model.critic_hidden) == [128] * 2

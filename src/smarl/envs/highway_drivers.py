@@ -86,7 +86,7 @@ def drive(env: HighwayEnv, overtake: bool) -> torch.Tensor:
     # steering: a lateral speed towards the target lane's centre (at most 1.5 m/s)
     moving = speed.clamp(min=1.0)
     lateral_des = (-0.8 * (x_y - y_target)).clamp(-1.5, 1.5)
-    if env.author:  # lateral speed = 2 v tan(steering) / wheelbase, heading always 0
+    if cfg.dynamics == "author":  # lateral speed = 2 v tan(steering) / wheelbase, heading always 0
         delta_des = torch.atan(lateral_des * cfg.wheelbase / (2.0 * moving)).clamp(-0.3, 0.3)
     else:  # its heading reached in about 0.3 s (heading' ~= v * steering / wheelbase)
         psi_des = (lateral_des / moving).clamp(-0.1, 0.1)
