@@ -8,8 +8,8 @@ car, or overtaking would not pay; these orderings would then fail.
 import pytest
 import torch
 
-from smarl.envs.highway import HighwayConfig, HighwayEnv
-from smarl.envs.highway_drivers import evaluate
+from smarl.envs.highway import HighwayConfig, HighwayEnv, HighwayHardConfig
+from smarl.envs.highway_drivers import DRIVERS, evaluate, lane_lines
 
 
 @pytest.fixture(
@@ -19,7 +19,7 @@ def easy_figures(request):
     torch.set_num_threads(1)
     dynamics, action_mode = request.param
     env = HighwayEnv(HighwayConfig(dynamics=dynamics, action_mode=action_mode), num_envs=64)
-    figures = {driver: evaluate(env, driver) for driver in ("zero", "follow", "overtake")}
+    figures = {driver: evaluate(env, driver) for driver in DRIVERS}
     return {"dynamics": dynamics, **figures}
 
 
@@ -42,9 +42,35 @@ def test_overtaking_is_faster_and_scores_best(easy_figures):
     assert overtake["crash_rate"] < 0.25
 
 
+def test_the_lane_line_driver_passes_everything_on_the_easy_road(easy_figures):
+    """Full throttle on the lane lines (issue 33): the near-optimal, almost constant policy of
+    highway_easy in the author's dynamics (6 cm to either side between centred obstacles)."""
+    lane_line, overtake = easy_figures["lane_line"], easy_figures["overtake"]
+    if easy_figures["dynamics"] == "author":
+        assert lane_line["crash_rate"] == 0.0 and lane_line["mean_forward_speed"] > 18.5
+        assert min(lane_line["return/leader"], lane_line["return/follower_1"]) > -15.0
+        assert lane_line["return/leader"] > overtake["return/leader"] + 30
+
+
+def test_the_lane_line_corridor_is_closed_on_the_hard_road():
+    torch.set_num_threads(1)
+    figures = evaluate(HighwayEnv(HighwayHardConfig(), num_envs=64), "lane_line")
+    assert figures["crash_rate"] > 0.8
+
+
+def test_each_learner_holds_the_lane_line_nearest_to_its_start():
+    """The author's start: lanes 0 and 2 at x = 10 -> y = 2.5 and 5.0; the third (lane 1,
+    midway) -> the lower line, 2.5 m behind the first; x = 5 in lanes 0 and 2 -> 2.5, 5.0."""
+    env = HighwayEnv(HighwayConfig(n_agents=5), num_envs=2)
+    env.reset(seed=0)
+    assert lane_lines(env).tolist() == [[2.5, 5.0, 2.5, 2.5, 5.0]] * 2
+    figures = evaluate(env, "lane_line")
+    assert figures["crash_rate"] == 0.0 and figures["mean_forward_speed"] > 18.5
+
+
 def test_unknown_driver_lists_the_valid_ones():
     env = HighwayEnv(HighwayConfig(), num_envs=2)
-    with pytest.raises(ValueError, match="valid: zero, follow, overtake"):
+    with pytest.raises(ValueError, match="valid: zero, follow, overtake, lane_line"):
         evaluate(env, "reckless")
 
 

@@ -11,7 +11,14 @@ copy), the fraction of episodes that ended in a crash and the mean forward speed
 * ``follow``: lane keeping, no lane change, speed matched to the vehicle ahead (never faster
   than a safe gap allows);
 * ``overtake``: ``follow`` plus a change to the adjacent lane with the largest free gap when
-  the own lane is blocked, at up to max_speed.
+  the own lane is blocked, at up to max_speed;
+* ``lane_line``: full throttle, each learning vehicle holding an inner lane line (issue 33): the
+  one nearest to where it starts, ties to the lower line. With the author's start (lanes 0 and
+  2 at x = 10, a third in lane 1 at x = 7.5, more at x = 5) that is y = 2.5 and y = 5.0 for the
+  first two, and the third drives 2.5 m behind the first on y = 2.5 (more: 2.5 m behind those
+  on their side's line); all accelerate alike, so the gaps stay. Between two centred obstacles
+  in adjacent lanes a 1.1875 m wide car on the line has 6 cm to either side (highway_easy);
+  highway_hard's offsets close that corridor.
 
 The drivers read the simulation state directly (positions of every vehicle), so they are an
 upper reference for what a policy that sees the SPEC 5.4 observation could do, not a baseline
@@ -54,7 +61,7 @@ def drive(env: HighwayEnv, overtake: bool) -> torch.Tensor:
     reach the desired acceleration and steering within one step, or those values directly)."""
     cfg, s = env.cfg, env.state
     a = env.n_agents
-    x_y, heading, speed = s.y[:, :a], s.heading[:, :a], s.speed[:, :a]
+    x_y, speed = s.y[:, :a], s.speed[:, :a]
     lane = (x_y / cfg.lane_width).floor().clamp(0, cfg.n_lanes - 1).long()  # [B, A]
     gap, lead_speed = lane_gaps(env)
     own_gap = gap.gather(2, lane[..., None]).squeeze(2)
@@ -82,15 +89,29 @@ def drive(env: HighwayEnv, overtake: bool) -> torch.Tensor:
     min_gap = GAP_LENGTHS * env.vehicle_length
     v_des = (target_lead + 0.4 * (target_gap - min_gap)).clamp(0.0, cfg.max_speed)
     a_des = (1.5 * (v_des - speed)).clamp(-cfg.max_acceleration, cfg.max_acceleration)
-    per_action = cfg.substeps / cfg.physics_hz  # s per action
-    # steering: a lateral speed towards the target lane's centre (at most 1.5 m/s)
+    # steering: a lateral speed towards the target lane's centre
+    return actions(env, a_des, steering_towards(env, y_target))
+
+
+def steering_towards(env: HighwayEnv, y_target: torch.Tensor) -> torch.Tensor:
+    """Steering [rad] ``[B, A]`` for a lateral speed towards ``y_target`` (at most 1.5 m/s)."""
+    cfg, s = env.cfg, env.state
+    a = env.n_agents
+    y, heading, speed = s.y[:, :a], s.heading[:, :a], s.speed[:, :a]
     moving = speed.clamp(min=1.0)
-    lateral_des = (-0.8 * (x_y - y_target)).clamp(-1.5, 1.5)
-    if cfg.dynamics == "author":  # lateral speed = 2 v tan(steering) / wheelbase, heading always 0
-        delta_des = torch.atan(lateral_des * cfg.wheelbase / (2.0 * moving)).clamp(-0.3, 0.3)
-    else:  # its heading reached in about 0.3 s (heading' ~= v * steering / wheelbase)
-        psi_des = (lateral_des / moving).clamp(-0.1, 0.1)
-        delta_des = (cfg.wheelbase * (psi_des - heading) / (0.3 * moving)).clamp(-0.3, 0.3)
+    lateral_des = (-0.8 * (y - y_target)).clamp(-1.5, 1.5)
+    if cfg.dynamics == "author":  # lateral speed = 2 v tan(steering) / wheelbase, heading 0
+        return torch.atan(lateral_des * cfg.wheelbase / (2.0 * moving)).clamp(-0.3, 0.3)
+    # bicycle: its heading reached in about 0.3 s (heading' ~= v * steering / wheelbase)
+    psi_des = (lateral_des / moving).clamp(-0.1, 0.1)
+    return (cfg.wheelbase * (psi_des - heading) / (0.3 * moving)).clamp(-0.3, 0.3)
+
+
+def actions(env: HighwayEnv, a_des: torch.Tensor, delta_des: torch.Tensor) -> torch.Tensor:
+    """Actions ``[B, A, 2]`` that reach acceleration ``a_des`` [m/s^2] and steering
+    ``delta_des`` [rad] within one step (rates) or set them (direct)."""
+    cfg, s = env.cfg, env.state
+    per_action = cfg.substeps / cfg.physics_hz  # s per action
     if cfg.action_mode == "direct":
         a0 = a_des / cfg.max_acceleration
         a1 = delta_des / math.radians(cfg.max_steering)
@@ -100,13 +121,30 @@ def drive(env: HighwayEnv, overtake: bool) -> torch.Tensor:
     return torch.stack([a0, a1], dim=-1).clamp(-1.0, 1.0)
 
 
+def lane_lines(env: HighwayEnv) -> torch.Tensor:
+    """``[B, A]``: the inner lane line nearest to each learning vehicle now, ties to the lower
+    one (read at the start of an episode: the line the ``lane_line`` driver holds)."""
+    cfg = env.cfg
+    lines = torch.arange(1, max(cfg.n_lanes, 2)) * cfg.lane_width  # [L - 1]
+    y = env.state.y[:, : env.n_agents, None]
+    return lines[(y - lines).abs().argmin(dim=-1)]  # argmin: the first of equal ones
+
+
+def drive_lane_line(env: HighwayEnv, lines: torch.Tensor) -> torch.Tensor:
+    """Full throttle on the lane lines ``lines`` [B, A] (``lane_lines`` at the start)."""
+    a_des = torch.full_like(lines, env.cfg.max_acceleration)
+    return actions(env, a_des, steering_towards(env, lines))
+
+
 def evaluate(env: HighwayEnv, driver: str, seed: int = 0) -> dict[str, float]:
-    """One episode per copy of ``env`` with ``driver`` (zero | follow | overtake): mean return
-    per role, crash rate (episodes ended by a collision) and mean forward speed [m/s]."""
+    """One episode per copy of ``env`` with ``driver`` (zero | follow | overtake | lane_line):
+    mean return per role, crash rate (episodes ended by a collision) and mean forward speed
+    [m/s]."""
     if driver not in DRIVERS:
         raise ValueError(f"unknown driver {driver!r}; valid: {', '.join(DRIVERS)}")
     copies, n = env.num_envs, env.n_agents
     env.reset(seed=seed)
+    lines = lane_lines(env)
     returns = torch.zeros(copies, n)
     crashed = torch.zeros(copies, dtype=torch.bool)
     speed_sum, speed_count = torch.zeros(()), torch.zeros(())
@@ -114,6 +152,8 @@ def evaluate(env: HighwayEnv, driver: str, seed: int = 0) -> dict[str, float]:
     while active.any():
         if driver == "zero":
             per_vehicle = torch.zeros(copies, n, 2)
+        elif driver == "lane_line":
+            per_vehicle = drive_lane_line(env, lines)
         else:
             per_vehicle = drive(env, overtake=driver == "overtake")
         by_role = per_vehicle.gather(1, env.vehicle_of_role[..., None].expand(-1, -1, 2))
@@ -130,7 +170,7 @@ def evaluate(env: HighwayEnv, driver: str, seed: int = 0) -> dict[str, float]:
     return out
 
 
-DRIVERS = ("zero", "follow", "overtake")
+DRIVERS = ("zero", "follow", "overtake", "lane_line")
 
 
 def main() -> None:
