@@ -446,3 +446,25 @@ def test_followers_observe_the_leaders_acceleration_and_steering() -> None:
 def test_unknown_dynamics_lists_the_valid_ones() -> None:
     with pytest.raises(ValueError, match="dynamics must be one of author, bicycle, got 'boat'"):
         make_env(dynamics="boat")
+
+
+def test_more_streams_than_lanes_share_the_lanes_in_the_per_lane_observation() -> None:
+    """4 streams on 3 lanes: stream 3 drives in lane 0 beside stream 0; lane 0 shows the one
+    nearer the learner by |dx|, whichever stream or slot holds it."""
+    env = make_env(n_agents=1, n_obstacles=4, n_observed_obstacles=4)
+    assert env.n_observed_obstacles == 3 and env.spec.obs_dims == (6 + 12 + 2,)
+    for stream_3_x, seen_lane_0 in ((60.0, 10.0), (95.0, 30.0)):
+        scene(
+            env,
+            x=torch.tensor([[50.0]]),
+            y=torch.tensor([[3.75]]),
+            obstacles=[
+                (0, 80.0, 1.25, 0.0, True),
+                (1, 90.0, 3.75, 0.0, True),
+                (2, 70.0, 6.25, 0.0, True),
+                (3, stream_3_x, 1.25, 0.0, True),
+                (4, 10.0, 1.25, 0.0, False),  # an old one of stream 0, 40 m behind
+            ],
+        )
+        relative_x = env.observe()[0][0, 6 : 6 + 12 : 4] * 100.0
+        assert relative_x.tolist() == pytest.approx([seen_lane_0, 40.0, 20.0])

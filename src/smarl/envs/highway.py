@@ -213,6 +213,21 @@ class HighwayState:
         )
 
 
+def lane_runs(lanes: list[int], n_lanes: int) -> list[tuple[int, int, int]]:
+    """Runs of consecutive obstacle slots in consecutive lanes below ``n_lanes``, as
+    ``(first slot, first lane, count)``: slot ``first slot + i`` is in lane ``first lane + i``.
+    ``[0, 1, 2, 0, 1, 2]`` with 3 lanes gives ``[(0, 0, 3), (3, 0, 3)]``."""
+    runs: list[tuple[int, int, int]] = []
+    for slot, lane in enumerate(lanes):
+        if lane >= n_lanes:
+            continue
+        if runs and runs[-1][0] + runs[-1][2] == slot and runs[-1][1] + runs[-1][2] == lane:
+            runs[-1] = (runs[-1][0], runs[-1][1], runs[-1][2] + 1)
+        else:
+            runs.append((slot, lane, 1))
+    return runs
+
+
 # One implementation, two registered tasks: their configs differ in obstacle_offset only.
 
 
@@ -280,7 +295,8 @@ class HighwayEnv(BatchedEnv):
         )
         self.n_observed_obstacles = min(cfg.n_observed_obstacles, seen_max)
         if self.obstacle_observation == "per_lane":  # lanes 0 .. n_observed_obstacles - 1
-            self._slot_lanes = self.model.obstacle_lanes()
+            self._lane_runs = lane_runs(self.model.obstacle_lanes(), self.n_observed_obstacles)
+            self._slot_index = (torch.arange(self.n_slots, device=dev) + n_agents)[:, None]
         self.own_features = self.OWN_FEATURES + int(cfg.observe_heading)
         obs_dim = self.own_features + self.RELATIVE_FEATURES * (
             n_agents - 1 + self.n_observed_obstacles
@@ -416,22 +432,20 @@ class HighwayEnv(BatchedEnv):
             distance = dx[:, n_agents:].square() + dy[:, n_agents:].square()
             nearest = distance.topk(self.n_observed_obstacles, dim=1, largest=False).indices
             return nearest + n_agents
-        # per lane by |dx|, lanes in order: a loop over the slots on [A, B] tensors (argmin
-        # over the slot dimension of [A, O, B] is much slower on CPU); ties to the lower slot
+        # per lane by |dx|, lanes in order: a loop over runs of slots in consecutive lanes on
+        # [A, run, B] slices (an argmin over the slot dimension of [A, O, B] is much slower on
+        # CPU); ties to the lower slot
         gap = dx[:, n_agents:].abs()  # [A, O, B]
-        nearest_gap = [None] * self.n_observed_obstacles
-        nearest = [None] * self.n_observed_obstacles
-        for slot, lane in enumerate(self._slot_lanes):
-            if lane >= self.n_observed_obstacles:
-                continue
-            if nearest_gap[lane] is None:
-                nearest_gap[lane] = gap[:, slot]
-                nearest[lane] = torch.full_like(self._agent_index, n_agents + slot)
-                continue
-            closer = gap[:, slot] < nearest_gap[lane]
-            nearest_gap[lane] = torch.where(closer, gap[:, slot], nearest_gap[lane])
-            nearest[lane] = nearest[lane].masked_fill(closer, n_agents + slot)
-        return torch.stack(nearest, dim=1)
+        nearest_gap = torch.full_like(gap[:, : self.n_observed_obstacles], math.inf)
+        nearest = torch.zeros_like(nearest_gap, dtype=torch.long)
+        for first_slot, first_lane, count in self._lane_runs:
+            lanes = slice(first_lane, first_lane + count)
+            slots = gap[:, first_slot : first_slot + count]
+            closer = slots < nearest_gap[:, lanes]
+            nearest_gap[:, lanes] = torch.where(closer, slots, nearest_gap[:, lanes])
+            index = self._slot_index[first_slot : first_slot + count]
+            nearest[:, lanes] = torch.where(closer, index, nearest[:, lanes])
+        return nearest
 
     def _observe_vehicles(self) -> Tensor:
         """Observation per learning vehicle, vehicle order: ``[A, B, obs_dim]``."""
