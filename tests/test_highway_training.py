@@ -284,7 +284,7 @@ def test_highway_preset(compose) -> None:
 
 def test_bicycle_variant_config(compose) -> None:
     """+experiment=highway_bicycle: the harder bicycle variant with its measured stabilisers
-    (docs/highway-bicycle-log.md)."""
+    (docs/highway-bicycle.md)."""
     cfg = compose(["+experiment=highway_bicycle", "algo=smarl"])
     assert (cfg.env.name, cfg.env.dynamics, cfg.schedule.name) == (
         "highway_easy",

@@ -4,7 +4,7 @@
 #   smarl-run algo=smarl env=highway_hard schedule=linear    # the design card's command
 #   smarl-run algo=maddpg env=highway_easy                   # the baseline
 # docs/highway.md has the ladder these settings were measured on, and which of the bicycle
-# variant's stabilisers (docs/highway-bicycle-log.md; +experiment=highway_bicycle) left and why.
+# variant's stabilisers (docs/highway-bicycle.md; +experiment=highway_bicycle) left and why.
 total_steps: 200000
 num_envs: 64              # env steps are cheap, updates are the cost
 # Thesis cadence: 0.025 updates per env step (6 updates per 240-step episode), i.e. 40 env
