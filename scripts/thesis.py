@@ -85,6 +85,13 @@ FIGURES = {
     "predator_prey": {"static": "5.10", "schedules": "5.11", "compare": "5.12"},
     "keep_away": {"schedules": "5.13", "compare": "5.14"},
 }
+# what a group's legend names (smarl-plot shows the keys that differ, and these always)
+LABEL_KEYS = {
+    "static": ["schedule.alpha"],
+    "schedules": ["schedule.name"],
+    "maddpg": ["algo.name"],
+    "exact": ["algo.name", "algo.follower_norm"],
+}
 WHAT = {
     "static": "SMARL with static alpha",
     "schedules": "SMARL with variable alpha",
@@ -111,7 +118,9 @@ def plot(env: str, group: str, runs: list[Path]) -> list[dict[str, Any]]:
     the table's rows."""
     from smarl.plot import plot_folder
 
-    result = plot_folder(runs, results_dir(env, group), title=title(env, group))
+    result = plot_folder(
+        runs, results_dir(env, group), title=title(env, group), label_keys=LABEL_KEYS.get(group, ())
+    )
     runs_groups = f"{result['runs']} runs in {result['groups']} groups"
     print(f"{env}/{group}: {runs_groups} -> {result['figure']}")
     return result["rows"]

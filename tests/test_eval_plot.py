@@ -109,6 +109,14 @@ def test_figures_and_tables_regenerate_from_the_curves_csv(sweep, tmp_path):
     assert twice["runs"] == 4  # a run found in two files is one run
 
 
+def test_label_keys_name_a_group_even_where_every_run_agrees(sweep, tmp_path):
+    from smarl.plot import plot_folder
+
+    result = plot_folder(sweep, tmp_path, label_keys=["algo.gamma"])
+    labels = sorted({row["group"] for row in result["rows"]})
+    assert labels == ["algo.gamma=0.95, algo=maddpg", "algo.gamma=0.95, algo=smarl"]
+
+
 def test_diagnostics_table_averages_the_leaders_diagnostics_over_training_and_seeds(sweep):
     """Tables 4.1/4.2: only SMARL logs L_p, L_f, g_p, g_f; checked against the raw scalars."""
     import csv

@@ -194,8 +194,14 @@ class Group:
     runs: list[RunData]
 
 
-def make_groups(runs: Sequence[RunData]) -> tuple[list[str], list[Group]]:
-    keys = group_keys(runs)
+def make_groups(
+    runs: Sequence[RunData], label_keys: Sequence[str] = ()
+) -> tuple[list[str], list[Group]]:
+    """Groups of ``runs`` by the keys whose values differ, plus ``label_keys`` (shown even
+    where every run agrees, e.g. a sweep of one alpha), in that order."""
+    differing = group_keys(runs)
+    present = [k for k in label_keys if any(k in run.config for run in runs)]
+    keys = [*present, *(k for k in differing if k not in present)]
     groups: dict[str, Group] = {}
     for run in runs:
         label = group_label(run, keys)
@@ -223,7 +229,7 @@ def plot_groups(groups: Sequence[Group], tag: str, path: Path, title: str | None
 
     panels = panels_of(groups[0].runs[0])
     fig, axes = plt.subplots(1, len(panels), figsize=(6.4 * len(panels), 4.4), squeeze=False)
-    for ax, (title, roles) in zip(axes[0], panels, strict=True):
+    for ax, (panel, roles) in zip(axes[0], panels, strict=True):
         for index, group in enumerate(groups):
             curves = [c for c in (panel_curve(run, tag, roles) for run in group.runs) if c]
             if not curves:
@@ -233,7 +239,7 @@ def plot_groups(groups: Sequence[Group], tag: str, path: Path, title: str | None
             color = f"C{index % 10}"
             ax.plot(steps, mean, color=color, label=f"{group.label} (n={len(curves)})")
             ax.fill_between(steps, mean - std, mean + std, color=color, alpha=0.2, linewidth=0)
-        ax.set_title(f"{title}: {', '.join(roles)}", fontsize=10)
+        ax.set_title(f"{panel}: {', '.join(roles)}", fontsize=10)
         ax.set_xlabel("environment steps")
         ax.set_ylabel(f"episode return ({tag})")
         ax.grid(alpha=0.3)
@@ -409,6 +415,7 @@ def plot_folder(
     out: str | Path | None = None,
     tag: str = "eval/return",
     title: str | None = None,
+    label_keys: Sequence[str] = (),
 ) -> dict[str, Any]:
     """Figures and tables for the runs below ``folder`` (or below each of several folders, e.g.
     to compare groups of different sweeps; or in curves CSVs); returns the paths written."""
@@ -423,7 +430,7 @@ def plot_folder(
         )
     if not any(run.role_curve(tag, run.roles[0]) for run in runs):
         raise ValueError(f"no run in {folder} has the scalar {tag!r}")
-    keys, groups = make_groups(runs)
+    keys, groups = make_groups(runs, label_keys)
     out = Path(out) if out is not None else Path(folder).with_suffix("") / "plots"
     out.mkdir(parents=True, exist_ok=True)
     stem = tag.replace("/", "_")
