@@ -7,6 +7,8 @@ launcher, same plot), one job at a time.
 from __future__ import annotations
 
 import json
+import os
+import socket
 import subprocess
 import sys
 from pathlib import Path
@@ -52,3 +54,50 @@ def test_a_group_runs_resumes_and_plots(tmp_path: Path) -> None:
     assert len(curves) == 1 + 3 * 2 * 2  # header + 3 seeds x 2 roles x 2 evaluations
     table = (results / "compare" / "final_eval_return.csv").read_text()
     assert table.count("\n") == 3 and table.count(",3,0 1 2,") == 2  # a row per role, 3 seeds
+
+
+def test_a_job_killed_before_its_first_checkpoint_starts_over(tmp_path: Path) -> None:
+    """A job's folder with only the claim of an exited process (killed before it saved
+    anything) does not stop the sweep: the job trains from the start in that folder."""
+    thesis(tmp_path, "run", "market", "maddpg", "--", *TINY, "seed=0")
+    (job,) = (tmp_path / "runs" / "market" / "maddpg").glob("*seed=0*")
+    first = json.loads((job / "summary.json").read_text())
+    for item in [job / "checkpoints", job / "summary.json"]:
+        subprocess.run(["rm", "-r", str(item)], check=True)
+    gone = subprocess.run(
+        [sys.executable, "-c", "import os; print(os.getpid())"],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    host = subprocess.run(
+        [sys.executable, "-c", "import socket; print(socket.gethostname())"],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    (job / "run.claim").write_text(f"pid {gone.stdout.strip()} host {host.stdout.strip()}\n")
+    thesis(tmp_path, "run", "market", "maddpg", "--", *TINY, "seed=0")
+    again = json.loads((job / "summary.json").read_text())
+    assert again["eval"] == first["eval"] and again["process"]["resumed_from"] is None
+
+
+def test_a_job_held_by_a_live_process_is_refused(tmp_path: Path) -> None:
+    thesis(tmp_path, "run", "market", "maddpg", "--", *TINY, "seed=0")
+    (job,) = (tmp_path / "runs" / "market" / "maddpg").glob("*seed=0*")
+    subprocess.run(["rm", "-r", str(job / "checkpoints")], check=True)
+    (job / "run.claim").write_text(f"pid {os.getpid()} host {socket.gethostname()}\n")
+    cmd = [
+        sys.executable,
+        str(SCRIPT),
+        "--runs",
+        str(tmp_path / "runs"),
+        "run",
+        "market",
+        "maddpg",
+        "--",
+        *TINY,
+        "seed=0",
+    ]
+    done = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    assert done.returncode != 0 and "already holds a run" in done.stderr + done.stdout

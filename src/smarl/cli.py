@@ -69,9 +69,13 @@ def _app(cfg: DictConfig) -> float:
     elif hydra_cfg.mode == RunMode.MULTIRUN:
         # A sweep job whose folder already holds checkpoints (the same sweep command run again
         # with the same hydra.sweep.dir) continues from them: a finished job only re-reports,
-        # a killed one resumes, so a cut-off sweep goes on where it stopped.
+        # a killed one resumes, so a cut-off sweep goes on where it stopped. One killed before
+        # its first checkpoint (its claim left by an exited process) starts over in its folder.
+        from smarl.runner import claim_is_stale
+
         job_dir = Path(hydra_cfg.runtime.output_dir)
-        summary = run(cfg, job_dir, resume=bool(list_checkpoints(job_dir / CHECKPOINT_DIR)))
+        resume = bool(list_checkpoints(job_dir / CHECKPOINT_DIR)) or claim_is_stale(job_dir)
+        summary = run(cfg, job_dir, resume=resume)
     else:
         summary = run(cfg, hydra_cfg.runtime.output_dir)
     # The return value is what sweepers (e.g. Optuna) optimise: the mean final eval return.

@@ -21,6 +21,7 @@ import math
 import os
 import random
 import shutil
+import socket
 import sys
 import time
 from collections import deque
@@ -284,12 +285,33 @@ def claim_run_dir(run_dir: Path) -> None:
     folder) fails at once instead of overwriting the first run's checkpoints and logs."""
     try:
         with open(run_dir / RUN_CLAIM, "x") as claim:
-            claim.write(f"pid {os.getpid()}\n")
+            claim.write(f"pid {os.getpid()} host {socket.gethostname()}\n")
     except FileExistsError:
         raise ConfigError(
             f"{run_dir} already holds a run ({RUN_CLAIM} exists): start the new run in "
             f"another folder, or continue that one with smarl-run resume={run_dir}"
         ) from None
+
+
+def claim_is_stale(run_dir: Path) -> bool:
+    """Whether ``run_dir``'s claim was left by a process of this host that has exited (a run
+    killed before its first checkpoint). A claim of another host, or one without its host
+    (older runs), is never judged stale: its process cannot be looked up from here."""
+    try:
+        fields = (run_dir / RUN_CLAIM).read_text().split()
+    except FileNotFoundError:
+        return False
+    if len(fields) != 4 or fields[0] != "pid" or fields[2] != "host":
+        return False
+    if fields[3] != socket.gethostname():
+        return False
+    try:
+        os.kill(int(fields[1]), 0)
+    except ProcessLookupError:
+        return True
+    except PermissionError:  # alive, under another user
+        return False
+    return False
 
 
 class Runner:
