@@ -8,6 +8,7 @@ check, the observed lateral speed and the leader's controls in the followers' ob
 from __future__ import annotations
 
 import math
+import re
 
 import pytest
 import torch
@@ -468,3 +469,27 @@ def test_more_streams_than_lanes_share_the_lanes_in_the_per_lane_observation() -
         )
         relative_x = env.observe()[0][0, 6 : 6 + 12 : 4] * 100.0
         assert relative_x.tolist() == pytest.approx([seen_lane_0, 40.0, 20.0])
+
+
+@pytest.mark.parametrize(("n_lanes", "y_max"), [(3, 7.0), (2, 4.5), (4, 9.5)])
+def test_the_lateral_clamp_follows_the_roads_width(n_lanes: int, y_max: float) -> None:
+    """The author's [1, 7] on his three lanes; on another road the upper end is its width less
+    0.5 m, so that a car cannot drive beside a two-lane road into an empty third lane."""
+    env = make_env(n_lanes=n_lanes)
+    env.set_state(x=0.0, y=1.25, speed=20.0, acceleration=0.0, steering=math.radians(30.0))
+    hold(env, 40)
+    assert env.state.y.item() == pytest.approx(y_max)
+
+
+@pytest.mark.parametrize(
+    ("overrides", "message"),
+    [
+        ({"n_lanes": 2, "author": AuthorDynamics(y_max=7.0)}, "must lie on the road, [0, n_lanes"),
+        ({"n_lanes": 2, "n_agents": 2}, "author.start_lane [2] of the first n_agents = 2"),
+    ],
+)
+def test_a_clamp_or_start_lane_off_the_road_is_a_config_error(
+    overrides: dict, message: str
+) -> None:
+    with pytest.raises(ConfigError, match=re.escape(message)):
+        make_env(**overrides)

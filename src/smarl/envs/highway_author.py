@@ -81,9 +81,11 @@ class AuthorDynamics:
     # Axis-aligned rectangle: CAR_WIDTH x CAR_HEIGHT = 76 x 38 px at ppu = 32 px per metre.
     vehicle_length: float = 2.375  # m
     vehicle_width: float = 1.1875  # m
-    # Lateral position clamp (m), the author's int(40 / 32) and int(239 / 32): no road edge.
+    # Lateral position clamp (m), the author's int(40 / 32) and int(239 / 32) on his 7.5 m,
+    # three-lane road: no road edge. null y_max = the road's width less 0.5 m (his 7 for three
+    # lanes), so that a car cannot drive beside a narrower road (n_lanes=2: 4.5).
     y_min: float = 1.0
-    y_max: float = 7.0
+    y_max: float | None = None
     # Start of learning vehicle k: at rest, x = start_x[k], centred in lane start_lane[k] (our
     # lane index 0..n_lanes-1; the author's lanes 1, 3, 2, 1, 3 are lane_id - 1).
     start_x: list[float] = field(default_factory=lambda: [10.0, 10.0, 7.5, 5.0, 5.0])
@@ -111,6 +113,12 @@ class AuthorDynamics:
     check_first_substep: bool = True
 
 
+def lateral_limit(cfg) -> float:
+    """The clamp's upper end, ``author.y_max`` or (null) the road's width less 0.5 m."""
+    y_max = cfg.author.y_max
+    return cfg.n_lanes * cfg.lane_width - 0.5 if y_max is None else float(y_max)
+
+
 class AuthorModel(MotionModel):
     """``dynamics=author``: see the module docstring."""
 
@@ -130,6 +138,7 @@ class AuthorModel(MotionModel):
         self.slot_lane = self.slot_lane % cfg.n_lanes
         self.lane_centre = env._lane_centre(self.slot_lane[: self.streams])  # [K, 1]
         self.slot_index = torch.arange(self.slots, device=dev)[:, None, None]  # [J, 1, 1]
+        self.y_max = lateral_limit(cfg)
 
     @staticmethod
     def constants(cfg) -> AuthorDynamics:
@@ -142,8 +151,23 @@ class AuthorModel(MotionModel):
     @staticmethod
     def problems(cfg) -> list[str]:
         author, problems = cfg.author, []
-        if not author.y_min < author.y_max:
-            problems.append("author.y_min must be below author.y_max")
+        road_width = cfg.n_lanes * cfg.lane_width
+        y_max = lateral_limit(cfg)
+        if not author.y_min < y_max:
+            problems.append(f"author.y_min must be below author.y_max ({y_max:g})")
+        if y_max > road_width or author.y_min < 0:
+            problems.append(
+                f"author.y_min and author.y_max ({author.y_min:g}, {y_max:g}) must lie on the "
+                f"road, [0, n_lanes * lane_width = {road_width:g}]"
+            )
+        bad_lanes = [
+            lane for lane in author.start_lane[: cfg.n_agents] if not 0 <= lane < cfg.n_lanes
+        ]
+        if bad_lanes:
+            problems.append(
+                f"author.start_lane {bad_lanes} of the first n_agents = {cfg.n_agents} lies "
+                f"outside the road's lanes 0..{cfg.n_lanes - 1}"
+            )
         if min(len(author.start_x), len(author.start_lane)) < cfg.n_agents:
             problems.append(
                 f"author.start_x and author.start_lane need n_agents = {cfg.n_agents} entries"
@@ -281,7 +305,7 @@ class AuthorModel(MotionModel):
         # Lateral speed 2 v tan(steering) / L towards larger y (the driver's left), see the
         # module docstring for the author's frame.
         lateral = torch.tan(s.steering).mul_(speed).mul_(2.0 / cfg.wheelbase)
-        s.y[:n_agents].addcmul_(lateral, live_dt).clamp_(cfg.author.y_min, cfg.author.y_max)
+        s.y[:n_agents].addcmul_(lateral, live_dt).clamp_(cfg.author.y_min, self.y_max)
         if self.streams:
             obstacle_speed = self._obstacle_speeds()
             s.speed[n_agents:].copy_(obstacle_speed)
