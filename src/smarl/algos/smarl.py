@@ -20,6 +20,11 @@ MADDPG plus three Stackelberg parts:
    recomputed responses, detached (``response``). With ``response``, ``s = alpha``,
    ``n = none``, ``alpha = 1``, ``g`` is exactly the gradient of ``-Q_i(x, a_L, a_i, a_F(a_i))``:
    the Stackelberg total derivative.
+
+The followers' response ``a_F(a_i)`` is their actors' (``algo.follower_response=policy``) or,
+with ``implicit``, their actors' actions with the slope ``da_F/da_i`` their critics' best-response
+condition gives (implicit function theorem, :mod:`smarl.implicit`), so that the leader's
+gradient does not depend on how well the followers' actors have learned the response's shape.
 """
 
 from __future__ import annotations
@@ -36,6 +41,7 @@ from smarl.algos.maddpg import MADDPG
 from smarl.buffer import Batch
 from smarl.config import AlgoConfig, ConfigError
 from smarl.hierarchy import Hierarchy
+from smarl.implicit import implicit_slopes
 from smarl.registry import ALGOS
 
 
@@ -55,6 +61,11 @@ class PrimaryFollowers(str, Enum):
     response = "response"  # a_F^* = stop_grad(a_F(a_i)): with g_f, the exact total derivative
 
 
+class FollowerResponse(str, Enum):
+    policy = "policy"  # da_F/da_i through the followers' actors (thesis)
+    implicit = "implicit"  # da_F/da_i from the followers' critics (IFT, smarl.implicit)
+
+
 @dataclass
 class SmarlConfig(AlgoConfig):
     name: str = "smarl"
@@ -62,6 +73,10 @@ class SmarlConfig(AlgoConfig):
     follower_norm: FollowerNorm = FollowerNorm.unit
     # The followers' actions in the primary term g_p (SPEC 3.3): the thesis's are the buffer's.
     primary_followers: PrimaryFollowers = PrimaryFollowers.buffer
+    # How the follower gradient differentiates the followers' response a_F(a_i): through their
+    # actors (policy), or with the slope of their critics' argmax (implicit; falls back to the
+    # actors, per sample, where a critic has no maximum in its own action: ift_fallback).
+    follower_response: FollowerResponse = FollowerResponse.policy
     # Two timescales: each level learns leader_lr_ratio times as fast as the level below it
     # (actor lr of level h = actor_lr * ratio^(H-1-h)). Leaders that move slower than their
     # followers respond see followers near their best response, as the Stackelberg gradient
@@ -100,7 +115,10 @@ class SMARL(MADDPG):
         self.scale = FollowerScale(cfg.follower_scale)
         self.norm = FollowerNorm(cfg.follower_norm)
         self.primary_followers = PrimaryFollowers(cfg.primary_followers)
+        self.follower_response = FollowerResponse(cfg.follower_response)
         super().__init__(cfg, ctx)
+        bounds = torch.tensor([0, *self.spec.act_dims]).cumsum(0).tolist()
+        self.action_slices = [slice(a, b) for a, b in zip(bounds[:-1], bounds[1:], strict=True)]
         self.schedule = ctx.schedule
 
     def make_hierarchy(self) -> Hierarchy:
@@ -146,10 +164,47 @@ class SMARL(MADDPG):
         actions = self.hierarchy.cascade(lambda j, x: self.actors[j].frozen(x), batch.obs, given)
         return {j: actions[j] for j in followers}
 
+    def implicit_responses(
+        self,
+        batch: Batch,
+        leader: int,
+        action: Tensor,
+        others: list[Tensor],
+        policy: dict[int, Tensor],
+    ) -> tuple[dict[int, Tensor], Tensor]:
+        """The followers' actions ``policy`` (the response cascade's values) with the implicit
+        slope ``da_F/da_i`` of their critics' argmax at the joint action they form with
+        ``action`` and ``others``; the policy path where a sample's slope is not valid
+        (:func:`smarl.implicit.implicit_slopes`). Returns them and the fallback fraction."""
+        followers = self.hierarchy.followers[leader]
+        at = self.with_action(others, {leader: action, **policy})
+        joint = torch.cat([a.detach() for a in at], dim=1)  # [B, D]
+
+        def q_of_joint(a: Tensor) -> Tensor:
+            return self.critic_values(self.critic, batch.obs, a.expand(self.n, -1, -1))
+
+        levels = [lv for lv in self.hierarchy.by_level if lv[0] in followers]
+        slopes, ok = implicit_slopes(q_of_joint, joint, self.action_slices, leader, levels)
+        step = (action - action.detach())[..., None]  # zero, with a_i's gradient
+        responses = {
+            j: torch.where(
+                ok[:, None], policy[j].detach() + (slopes[j] @ step).squeeze(-1), policy[j]
+            )
+            for j in followers
+        }
+        return responses, 1.0 - ok.to(action.dtype).mean()
+
     def actor_gradients(self, batch: Batch) -> tuple[list[list[Tensor]], dict[str, Tensor]]:
         live, preact_penalty = self.live_actions(batch)  # a_i = mu_i(o_i, a_L)
         context = self.update_context(batch, live)  # leaders from the buffer; peers per config
         responses = [self.response_cascade(batch, i, live[i], context[i]) for i in range(self.n)]
+        fallback = torch.full((self.n,), torch.nan)
+        if self.follower_response is FollowerResponse.implicit:
+            for i in range(self.n):
+                if self.hierarchy.followers[i]:
+                    responses[i], fallback[i] = self.implicit_responses(
+                        batch, i, live[i], context[i], responses[i]
+                    )
         if self.primary_followers is PrimaryFollowers.buffer:  # Q_i(x, a_L, a_i, a_F buffer)
             primary = [self.with_action(context[i], {i: live[i]}) for i in range(self.n)]
         else:  # Q_i(x, a_L, a_i, stop_grad(a_F(a_i)))
@@ -196,4 +251,6 @@ class SMARL(MADDPG):
             "g_f_l1": leaders_only(torch.stack([l1_norm(g) for g in grads_f])),
             "alpha": torch.tensor(alpha),
         }
+        if self.follower_response is FollowerResponse.implicit:
+            metrics["ift_fallback"] = fallback  # per leader: samples on the policy path
         return grads, metrics
