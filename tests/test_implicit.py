@@ -184,3 +184,21 @@ def test_without_a_maximum_every_sample_falls_back_to_the_policy_path() -> None:
     policy_grads, _ = smarl_with_known_critics("policy", curvature=1.0)[0].actor_gradients(batch)
     for g, e in zip(grads[0], policy_grads[0], strict=True):
         torch.testing.assert_close(g, e)
+
+
+def test_followers_far_from_their_critics_argmax_are_flagged_with_a_newton_bound() -> None:
+    """Q_1 = -(a_1 - c - k a_0)^2: at a_1 = c + k a_0 the Newton step is 0; 0.5 away it is
+    0.5, beyond a bound of 0.1 (the slope is still computed, but not to be used)."""
+    k, c = 0.4, 0.1
+
+    def q(joint):
+        a0, a1 = joint.unbind(1)
+        return torch.stack([-(a0**2), -((a1 - c - k * a0) ** 2)])
+
+    a0 = torch.tensor([0.2, 0.2, -0.3])
+    a1 = c + k * a0 + torch.tensor([0.0, 0.5, 0.05])
+    slices = [slice(0, 1), slice(1, 2)]
+    _, ok = implicit_slopes(q, torch.stack([a0, a1], 1), slices, 0, [[1]], max_newton_step=0.1)
+    assert ok.tolist() == [True, False, True]
+    _, unbounded = implicit_slopes(q, torch.stack([a0, a1], 1), slices, 0, [[1]])
+    assert unbounded.all()

@@ -30,20 +30,24 @@ from torch import Tensor
 QOfJoint = Callable[[Tensor], Tensor]
 
 
-def stationarity_rows(q_of_joint: QOfJoint, joint: Tensor, own: dict[int, slice]) -> Tensor:
-    """``[B, d, D]``: for every role ``j`` in ``own`` (in its order) and every dimension of its
-    own action ``a_j = joint[:, own[j]]``, the derivative of ``dQ_j/da_j`` in the whole joint
-    action, at ``joint`` (detached; no gradient reaches the critics' parameters)."""
+def stationarity_rows(
+    q_of_joint: QOfJoint, joint: Tensor, own: dict[int, slice]
+) -> tuple[Tensor, Tensor]:
+    """``(rows [B, d, D], gradient [B, d])``: for every role ``j`` in ``own`` (in its order)
+    and every dimension of its own action ``a_j = joint[:, own[j]]``, the derivative of
+    ``dQ_j/da_j`` in the whole joint action, and ``dQ_j/da_j`` itself, at ``joint`` (detached;
+    no gradient reaches the critics' parameters)."""
     a = joint.detach().requires_grad_(True)
     with torch.enable_grad():
         q = q_of_joint(a)  # [N, B]
-        rows = []
+        rows, gradient = [], []
         for j, dims in own.items():
             grad_j = torch.autograd.grad(q[j].sum(), a, create_graph=True)[0]  # [B, D]
             for d in range(dims.start, dims.stop):
                 # samples are independent, so the batch sum's gradient is per sample
                 rows.append(torch.autograd.grad(grad_j[:, d].sum(), a, retain_graph=True)[0])
-    return torch.stack(rows, dim=1)
+                gradient.append(grad_j[:, d].detach())
+    return torch.stack(rows, dim=1), torch.stack(gradient, dim=1)
 
 
 def negative_definite(matrix: Tensor, tol: float = 1e-8) -> Tensor:
@@ -58,11 +62,16 @@ def implicit_slopes(
     slices: Sequence[slice],
     leader: int,
     levels_below: Sequence[Sequence[int]],
+    max_newton_step: float | None = None,
 ) -> tuple[dict[int, Tensor], Tensor]:
     """``({j: da_j/da_leader [B, d_j, d_leader]}, ok [B])`` for every follower ``j`` of
     ``leader``, level by level (``levels_below``: the follower levels, top first). ``slices[k]``
     is role ``k``'s block of the joint action. ``ok`` is False where some level's own-action
-    Hessian is not negative definite (the sample's slopes are then not to be used)."""
+    Hessian is not negative definite (the sample's slopes are then not to be used), or, with
+    ``max_newton_step``, where the followers' actions are farther than that from their critics'
+    argmax by one Newton step (``max |H^-1 dQ_S/da_S|``, action units): the theorem holds at a
+    stationary point, and a young critic whose argmax is far from the actors' actions gives
+    slopes of a point the followers do not stand at."""
     batch = joint.shape[0]
     d_leader = slices[leader].stop - slices[leader].start
     eye = torch.eye(d_leader, dtype=joint.dtype, device=joint.device)
@@ -71,7 +80,7 @@ def implicit_slopes(
     slopes: dict[int, Tensor] = {}
     for level in levels_below:
         own = {j: slices[j] for j in level}
-        rows = stationarity_rows(q_of_joint, joint, own)  # [B, d_S, D]
+        rows, gradient = stationarity_rows(q_of_joint, joint, own)  # [B, d_S, D], [B, d_S]
         own_cols = torch.cat([torch.arange(s.start, s.stop) for s in own.values()])
         hessian = rows[:, :, own_cols]  # [B, d_S, d_S]
         # d(dQ_S/da_S) along a_leader: through a_leader itself and the levels above this one
@@ -84,6 +93,9 @@ def implicit_slopes(
             good[:, None, None], hessian, -torch.eye(len(own_cols)).expand_as(hessian)
         )
         level_slope = -torch.linalg.solve(safe, rhs)  # [B, d_S, d_leader]
+        if max_newton_step is not None:
+            newton = torch.linalg.solve(safe, gradient[..., None]).squeeze(-1)  # [B, d_S]
+            ok &= newton.abs().amax(dim=1) <= max_newton_step
         start = 0
         for j, dims in own.items():
             width = dims.stop - dims.start

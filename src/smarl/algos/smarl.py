@@ -77,6 +77,9 @@ class SmarlConfig(AlgoConfig):
     # actors (policy), or with the slope of their critics' argmax (implicit; falls back to the
     # actors, per sample, where a critic has no maximum in its own action: ift_fallback).
     follower_response: FollowerResponse = FollowerResponse.policy
+    # implicit only: a sample also falls back where one Newton step from the followers' actions
+    # to their critics' argmax is longer than this (action units); null = no such check.
+    implicit_max_newton_step: float | None = None
     # Two timescales: each level learns leader_lr_ratio times as fast as the level below it
     # (actor lr of level h = actor_lr * ratio^(H-1-h)). Leaders that move slower than their
     # followers respond see followers near their best response, as the Stackelberg gradient
@@ -184,7 +187,14 @@ class SMARL(MADDPG):
             return self.critic_values(self.critic, batch.obs, a.expand(self.n, -1, -1))
 
         levels = [lv for lv in self.hierarchy.by_level if lv[0] in followers]
-        slopes, ok = implicit_slopes(q_of_joint, joint, self.action_slices, leader, levels)
+        slopes, ok = implicit_slopes(
+            q_of_joint,
+            joint,
+            self.action_slices,
+            leader,
+            levels,
+            self.cfg.implicit_max_newton_step,
+        )
         step = (action - action.detach())[..., None]  # zero, with a_i's gradient
         responses = {
             j: torch.where(
