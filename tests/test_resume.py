@@ -81,6 +81,8 @@ HIGHWAY_NSTEP = [
 ]
 CASES = {
     "market": (MARKET, 1280),
+    # alpha fed back from the leader's returns: its window and alpha live in the checkpoint
+    "market_adaptive": ([*MARKET, "schedule=adaptive", "schedule.window=40"], 1280),
     "predator_prey": (PREDATOR_PREY, 200),
     "highway_nstep": (HIGHWAY_NSTEP, 240),
 }

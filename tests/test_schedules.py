@@ -3,10 +3,11 @@
 import math
 
 import pytest
+import torch
 
 from smarl.config import ConfigError, ScheduleConfig
 from smarl.registry import SCHEDULES, UnknownNameError
-from smarl.schedules import StaticConfig, make_schedule
+from smarl.schedules import AdaptiveConfig, StaticConfig, make_schedule
 
 T = 1000
 P = [0.0, 0.25, 0.5, 1.0, 1.5]
@@ -67,7 +68,7 @@ def test_static():
 
 
 def test_every_registered_schedule_is_tested():
-    assert set(SCHEDULES.names()) == set(EXPECTED) | {"static"}
+    assert set(SCHEDULES.names()) == set(EXPECTED) | {"static", "adaptive"}
 
 
 @pytest.mark.parametrize("bad", [-0.1, 1.5])
@@ -80,7 +81,7 @@ def test_alpha_outside_unit_interval_is_refused(bad):
 
 def test_unknown_schedule_lists_valid_names():
     with pytest.raises(
-        UnknownNameError, match="registered: exp, linear, log, sigmoid, static, step"
+        UnknownNameError, match="registered: adaptive, exp, linear, log, sigmoid, static, step"
     ):
         make_schedule(ScheduleConfig(name="cosine"), total_steps=T)
 
@@ -91,6 +92,40 @@ def test_schedule_figure_draws_every_schedule(tmp_path):
     from smarl.schedule_plot import plot_schedules
 
     path = tmp_path / "schedules.png"
-    assert plot_schedules(str(path)) == SCHEDULES.names()
+    assert plot_schedules(str(path)) == [n for n in SCHEDULES.names() if n != "adaptive"]
     image = mpimg.imread(path)
     assert image.shape[0] > 100 and image.shape[1] > 100
+
+
+def test_adaptive_alpha_follows_the_leaders_return_window_by_window() -> None:
+    """Windows of 2: the first sets the baseline; a better window raises alpha, a worse one
+    lowers it, an equal one holds it; alpha stays in [0, 1] and is scaled by alpha_max."""
+    schedule = make_schedule(
+        AdaptiveConfig(window=2, alpha_start=0.1, raise_by=0.5, lower_by=0.25, alpha_max=0.8),
+        total_steps=100,
+    )
+    values = []
+    for window in ([1.0, 3.0], [4.0, 4.0], [0.0, 2.0], [1.0, 1.0], [5.0, 5.0], [6.0, 6.0]):
+        schedule.observe(torch.tensor(window[:1]))
+        schedule.observe(torch.tensor(window[1:]))  # a window may fill across calls
+        values.append(schedule(0))
+    expected = [0.1, 0.6, 0.35, 0.35, 0.85, 1.0]  # baseline 2; 4 > 2; 1 < 4; 1 = 1; 5; 6
+    assert values == pytest.approx([0.8 * a for a in expected])
+
+
+def test_adaptive_alpha_resumes_from_its_state() -> None:
+    first = make_schedule(AdaptiveConfig(window=3), total_steps=10)
+    first.observe(torch.tensor([1.0, 2.0, 3.0, 5.0]))  # one window done, one return pending
+    second = make_schedule(AdaptiveConfig(window=3), total_steps=10)
+    second.load_state_dict(first.state_dict())
+    for schedule in (first, second):
+        schedule.observe(torch.tensor([6.0, 7.0]))
+    assert first(0) == second(0) == pytest.approx(0.05)
+
+
+@pytest.mark.parametrize(
+    ("key", "value"), [("window", 0), ("raise_by", 1.5), ("lower_by", -0.1), ("alpha_start", 2.0)]
+)
+def test_adaptive_settings_are_checked(key: str, value: float) -> None:
+    with pytest.raises(ConfigError, match=f"schedule.{key}"):
+        make_schedule(AdaptiveConfig(**{key: value}), total_steps=10)

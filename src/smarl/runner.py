@@ -178,13 +178,16 @@ class EpisodeTracker:
         self.finished: deque[Tensor] = deque(maxlen=window)
         self.episodes = 0
 
-    def add(self, reward: Tensor, done: Tensor) -> None:
+    def add(self, reward: Tensor, done: Tensor) -> Tensor | None:
+        """Adds a step; returns the returns ``[k, n_roles]`` of the episodes it ended, if any."""
         self.running += reward
-        if done.any():
-            ended = self.running[done]
-            self.finished.extend(ended.unbind(0))
-            self.episodes += ended.shape[0]
-            self.running[done] = 0.0
+        if not done.any():
+            return None
+        ended = self.running[done]
+        self.finished.extend(ended.unbind(0))
+        self.episodes += ended.shape[0]
+        self.running[done] = 0.0
+        return ended
 
     def recent_mean(self) -> Tensor | None:
         return torch.stack(list(self.finished)).mean(dim=0) if self.finished else None
@@ -532,7 +535,9 @@ class Runner:
             actions = self.algo.act(obs, explore=True)
         step = self.env.step(actions)
         self.store(obs, actions, step)
-        self.episodes.add(step.reward, step.done)
+        ended = self.episodes.add(step.reward, step.done)
+        if ended is not None:
+            self.algo.observe_episodes(ended)
         self.obs = step.obs
         self.env_steps += self.env.num_envs
 

@@ -21,16 +21,20 @@ HORIZON = 10_000
 
 
 def plot_schedules(path: str, static_alpha: float = 0.5) -> list[str]:
-    """Draw every registered schedule into ``path``; returns the names drawn."""
+    """Draw every registered schedule of ``t`` alone into ``path`` (feedback schedules such as
+    ``adaptive`` have no curve without a run); returns the names drawn."""
     steps = list(range(0, int(1.2 * HORIZON) + 1, HORIZON // 200))
     fig, ax = plt.subplots(figsize=(6.4, 4.0), dpi=120)
-    names = SCHEDULES.names()
-    for name in names:
+    names = []
+    for name in SCHEDULES.names():
         schema = SCHEDULES.config(name) or ScheduleConfig
         cfg = schema(name=name)
         if hasattr(cfg, "alpha"):
             cfg.alpha = static_alpha
         schedule = make_schedule(cfg, total_steps=HORIZON)
+        if schedule.feedback:
+            continue
+        names.append(name)
         label = f"{name} (alpha={static_alpha})" if hasattr(cfg, "alpha") else name
         ax.plot([t / HORIZON for t in steps], [schedule(t) for t in steps], label=label)
     ax.axvline(1.0, color="grey", lw=0.8, ls=":")

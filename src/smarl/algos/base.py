@@ -56,6 +56,11 @@ class Algorithm(ABC):
         produces, before it is acted on; e.g. for running observation statistics."""
         return None
 
+    def observe_episodes(self, returns: Tensor) -> None:
+        """Called by the runner with the training returns ``[k, n_roles]`` of the ``k`` episodes
+        that ended in the last rollout step (none: not called); e.g. for feedback schedules."""
+        return None
+
     def critic_estimates(self, batch: Batch) -> dict[str, Tensor]:
         """What the critics make of stored rows, for ``smarl-diagnose``: ``target`` (the TD
         targets ``y``, ``[B, N]``), ``q`` (``Q(x, a)`` on the stored actions, ``[N, B]``) and

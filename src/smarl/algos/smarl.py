@@ -149,6 +149,18 @@ class SMARL(MADDPG):
     def alpha(self) -> float:
         return self.schedule(self.env_steps)
 
+    def observe_episodes(self, returns: Tensor) -> None:
+        """The top level's mean return per ended episode goes to the schedule (feedback
+        schedules such as ``adaptive`` use it)."""
+        self.schedule.observe(returns[:, list(self.hierarchy.by_level[0])].mean(dim=1))
+
+    def state_dict(self) -> dict[str, Any]:
+        return {**super().state_dict(), "schedule": self.schedule.state_dict()}
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        super().load_state_dict(state)
+        self.schedule.load_state_dict(state.get("schedule", {}))
+
     def response_cascade(
         self, batch: Batch, leader: int, action: Tensor, others: list[Tensor] | None = None
     ) -> dict[int, Tensor]:
