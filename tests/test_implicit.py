@@ -202,3 +202,20 @@ def test_followers_far_from_their_critics_argmax_are_flagged_with_a_newton_bound
     assert ok.tolist() == [True, False, True]
     _, unbounded = implicit_slopes(q, torch.stack([a0, a1], 1), slices, 0, [[1]])
     assert unbounded.all()
+
+
+def test_implicit_with_relu_critics_is_refused_in_one_line() -> None:
+    """A ReLU MLP critic has no curvature in the actions: every sample would fall back."""
+    from conftest import make_algo, make_spec
+
+    from smarl.config import ConfigError
+
+    spec = make_spec([0, 1], obs_dims=[3, 2], act_dims=[1, 1])
+    with pytest.raises(ConfigError, match="critics' activation is relu"):
+        make_algo("smarl", spec, model={"activation": "relu"}, follower_response="implicit")
+    make_algo(  # ReLU actors with smooth critics are fine
+        "smarl",
+        spec,
+        model={"activation": "relu", "critic_activation": "silu"},
+        follower_response="implicit",
+    )

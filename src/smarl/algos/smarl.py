@@ -39,7 +39,7 @@ from torch import Tensor
 from smarl.algos.base import TrainContext
 from smarl.algos.maddpg import MADDPG
 from smarl.buffer import Batch
-from smarl.config import AlgoConfig, ConfigError
+from smarl.config import Activation, AlgoConfig, ConfigError, CriticHead
 from smarl.hierarchy import Hierarchy
 from smarl.implicit import implicit_slopes
 from smarl.registry import ALGOS
@@ -119,6 +119,20 @@ class SMARL(MADDPG):
         self.norm = FollowerNorm(cfg.follower_norm)
         self.primary_followers = PrimaryFollowers(cfg.primary_followers)
         self.follower_response = FollowerResponse(cfg.follower_response)
+        critic_activation = cfg.model.critic_activation or cfg.model.activation
+        if (
+            self.follower_response is FollowerResponse.implicit
+            and CriticHead(cfg.model.critic_head) is CriticHead.mlp
+            and Activation(critic_activation) is Activation.relu
+        ):
+            # a ReLU MLP is piecewise linear: its Hessian in the actions is zero wherever it
+            # exists, so every sample would fall back to the policy path (measured:
+            # predator_prey's ReLU critics, ift_fallback 1.0 throughout)
+            raise ConfigError(
+                "algo.follower_response=implicit needs critics curved in the actions, but the "
+                "critics' activation is relu (zero second derivative): set "
+                "algo.model.critic_activation=silu|elu|tanh or algo.model.critic_head=quadratic"
+            )
         super().__init__(cfg, ctx)
         bounds = torch.tensor([0, *self.spec.act_dims]).cumsum(0).tolist()
         self.action_slices = [slice(a, b) for a, b in zip(bounds[:-1], bounds[1:], strict=True)]
