@@ -166,7 +166,8 @@ class SMARL(MADDPG):
     def observe_episodes(self, returns: Tensor) -> None:
         """The top level's mean return per ended episode goes to the schedule (feedback
         schedules such as ``adaptive`` use it)."""
-        self.schedule.observe(returns[:, list(self.hierarchy.by_level[0])].mean(dim=1))
+        if self.schedule.feedback:  # schedules of t alone need nothing on the rollout path
+            self.schedule.observe(returns[:, list(self.hierarchy.by_level[0])].mean(dim=1))
 
     def state_dict(self) -> dict[str, Any]:
         return {**super().state_dict(), "schedule": self.schedule.state_dict()}
@@ -234,7 +235,7 @@ class SMARL(MADDPG):
         live, preact_penalty = self.live_actions(batch)  # a_i = mu_i(o_i, a_L)
         context = self.update_context(batch, live)  # leaders from the buffer; peers per config
         responses = [self.response_cascade(batch, i, live[i], context[i]) for i in range(self.n)]
-        fallback = torch.full((self.n,), torch.nan)
+        fallback = torch.full((self.n,), torch.nan, device=live[0].device)
         if self.follower_response is FollowerResponse.implicit:
             for i in range(self.n):
                 if self.hierarchy.followers[i]:
