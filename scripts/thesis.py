@@ -126,14 +126,26 @@ def plot(env: str, group: str, runs: list[Path]) -> list[dict[str, Any]]:
     return result["rows"]
 
 
-def best_group(runs: list[Path], rows: list[dict[str, Any]]) -> list[Path]:
-    """The run folders of the group with the highest mean final leader return."""
-    from smarl.plot import group_keys, group_label, load_run
+def best_group(runs: list[Path], rows: list[dict[str, Any]], group: str) -> list[Path]:
+    """The run folders of the subgroup of ``group`` with the highest mean final leader return."""
+    from smarl.plot import load_run
+
+    return select_best([load_run(p) for p in runs], rows, LABEL_KEYS.get(group, ()))
+
+
+def select_best(runs: list[Any], rows: list[dict[str, Any]], label_keys: Any) -> list[Path]:
+    """The folders of the runs (``smarl.plot.RunData``) in the table row group with the highest
+    mean final leader return, grouped as the plot grouped them (by ``label_keys`` too, so a
+    group of one subgroup, e.g. a schedules sweep with only linear finished, is found)."""
+    from smarl.plot import make_groups
 
     best = max((r for r in rows if r["level"] == 0), key=lambda r: r["final_mean"])["group"]
-    loaded = [load_run(p) for p in runs]
-    keys = group_keys(loaded)
-    return [run.folder for run in loaded if group_label(run, keys) == best]
+    _, groups = make_groups(runs, label_keys)
+    chosen = [run.folder for g in groups if g.label == best for run in g.runs]
+    if not chosen:
+        labels = [g.label for g in groups]
+        raise RuntimeError(f"no runs in the best group {best!r} (groups: {labels})")
+    return chosen
 
 
 def plot_env(env: str) -> None:
@@ -143,7 +155,7 @@ def plot_env(env: str) -> None:
         if not runs:
             continue
         rows = plot(env, group, runs)
-        compare += best_group(runs, rows) if group in ("static", "schedules") else runs
+        compare += best_group(runs, rows, group) if group in ("static", "schedules") else runs
     if compare:
         plot(env, "compare", compare)
 

@@ -101,3 +101,37 @@ def test_a_job_held_by_a_live_process_is_refused(tmp_path: Path) -> None:
     ]
     done = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
     assert done.returncode != 0 and "already holds a run" in done.stderr + done.stdout
+
+
+def load_driver():
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("thesis_driver", SCRIPT)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_the_best_group_is_found_when_a_sweep_has_one_subgroup() -> None:
+    """compare/ takes the best static and the best scheduled group; a schedules sweep with only
+    linear finished is one subgroup, labelled by the group's label key (it was silently empty)."""
+    from smarl.plot import RunData
+
+    driver = load_driver()
+
+    def run(name: str, schedule: str, alpha: float) -> RunData:
+        config = {"schedule.name": schedule, "schedule.alpha": alpha, "seed": 0}
+        return RunData(Path(name), config, ["leader"], [0])
+
+    linear = [run("a", "linear", 1.0), run("b", "linear", 1.0)]
+    rows = [{"group": "schedule=linear", "level": 0, "final_mean": -1.0}]
+    keys = driver.LABEL_KEYS["schedules"]
+    assert driver.select_best(linear, rows, keys) == [Path("a"), Path("b")]
+
+    static = [run("c", "static", 0.0), run("d", "static", 0.5), run("e", "static", 0.5)]
+    rows = [
+        {"group": "schedule.alpha=0.0", "level": 0, "final_mean": -3.0},
+        {"group": "schedule.alpha=0.5", "level": 0, "final_mean": -2.0},
+        {"group": "schedule.alpha=0.5", "level": 1, "final_mean": 9.0},  # followers do not count
+    ]
+    assert driver.select_best(static, rows, driver.LABEL_KEYS["static"]) == [Path("d"), Path("e")]
