@@ -4,6 +4,7 @@
     smarl-eval outputs/runs/<run>/checkpoints/step_000000020000.pt episodes=64
     smarl-eval outputs/runs/<run> gif=episode.gif fps=10   # particle envs and highway render
     smarl-eval outputs/runs/<run> gif=episode.gif scale=3  # frames enlarged 3x
+    smarl-eval outputs/runs/<run> env.obstacle_offset=0.625  # an env setting changed
 
 It rebuilds the env and the algorithm from the config saved inside the checkpoint, loads the
 policies (and whatever else the algorithm's state holds, e.g. observation statistics), and runs
@@ -13,7 +14,10 @@ evaluation seed, so ``episodes=<eval_episodes>`` on a finished run reproduces it
 ``summary.json`` evaluation exactly. It prints the return per agent (mean ± std over episodes)
 and the env's evaluation info. ``gif=`` writes episode 0 (copy 0) with Pillow, each frame
 enlarged by ``scale`` (nearest neighbour, so lines stay sharp; by default the smallest factor
-that makes a frame at least :data:`GIF_MIN_HEIGHT` pixels high, at most 8).
+that makes a frame at least :data:`GIF_MIN_HEIGHT` pixels high, at most 8). ``env.KEY=VALUE``
+arguments change the saved env settings for this evaluation (a policy trained on highway_easy
+driven with hard's offsets, or another render view); a change of what the policies observe
+fails when the policies are loaded.
 """
 
 from __future__ import annotations
@@ -25,6 +29,7 @@ from typing import Any
 
 import numpy as np
 import torch
+from omegaconf import DictConfig, OmegaConf
 
 from smarl.checkpoint import (
     CHECKPOINT_DIR,
@@ -37,7 +42,7 @@ from smarl.registry import UnknownNameError
 
 USAGE = (
     "usage: smarl-eval <run folder or checkpoint> [episodes=N] [gif=PATH] [fps=F] [scale=K] "
-    "[seed=S]"
+    "[seed=S] [env.KEY=VALUE ...]"
 )
 OPTIONS = {"episodes": int, "gif": str, "fps": float, "scale": int, "seed": int, "device": str}
 GIF_MIN_HEIGHT = 240  # pixels: the default scale enlarges smaller frames (e.g. the highway's)
@@ -88,8 +93,10 @@ def evaluate_checkpoint(
     seed: int | None = None,
     device: str | None = None,
     scale: int | None = None,
+    env_overrides: Sequence[str] = (),
 ) -> dict[str, Any]:
     """Evaluate the policies in ``path`` (a run folder or a checkpoint); see the module doc.
+    ``env_overrides``: ``env.KEY=VALUE`` strings applied to the saved config.
 
     Returns the runner's evaluation result plus ``checkpoint``, ``env_steps``, ``episodes``,
     ``seed``, ``roles`` and, with ``gif``, ``gif_frames``.
@@ -97,7 +104,7 @@ def evaluate_checkpoint(
     from smarl.runner import EVAL_SEED_OFFSET, evaluate, make_algo, make_env
 
     checkpoint, state = find_checkpoint(path)
-    cfg = typed_config(state["config"])
+    cfg = typed_config(with_env_overrides(state["config"], env_overrides))
     if device is not None:
         cfg.device = device
     episodes = int(cfg.eval_episodes) if episodes is None else int(episodes)
@@ -139,6 +146,17 @@ def evaluate_checkpoint(
     return result
 
 
+def with_env_overrides(saved: dict[str, Any], overrides: Sequence[str]) -> DictConfig:
+    """The saved config with ``env.KEY=VALUE`` overrides merged in (validated by typing)."""
+    config = OmegaConf.create(saved)
+    for override in overrides:
+        key, sep, _ = override.partition("=")
+        if not sep or not key.startswith("env.") or OmegaConf.select(config, key) is None:
+            raise ConfigError(f"{override!r}: not an env setting of this run (env.KEY=VALUE)")
+        config = OmegaConf.merge(config, OmegaConf.from_dotlist([override]))
+    return config
+
+
 def parse_args(argv: Sequence[str]) -> tuple[str, dict[str, Any]]:
     """``<path> key=value ...`` -> the path and the typed options; bad input exits in one line."""
     if not argv or argv[0] in ("-h", "--help"):
@@ -147,6 +165,9 @@ def parse_args(argv: Sequence[str]) -> tuple[str, dict[str, Any]]:
     path, options = argv[0], {}
     for arg in argv[1:]:
         key, sep, value = arg.partition("=")
+        if sep and key.startswith("env."):
+            options.setdefault("env_overrides", []).append(arg)
+            continue
         if not sep or key not in OPTIONS:
             sys.exit(f"smarl-eval: error: unknown argument {arg!r}; {USAGE}")
         try:
