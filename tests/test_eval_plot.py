@@ -189,15 +189,15 @@ def test_eval_changes_env_settings_on_request(compose, tmp_path, capsys):
     overrides = ["env=highway_easy", "total_steps=80", "num_envs=4", "warmup_steps=40"]
     train(compose([*overrides, "batch_size=16", "eval_episodes=2", "progress=false"]), tmp_path)
     checkpoint = next((tmp_path / "checkpoints").glob("step_*.pt"))
-    evaluate_checkpoint(checkpoint, episodes=1, gif=tmp_path / "default.gif", scale=1)
+    evaluate_checkpoint(checkpoint, episodes=1, gif=tmp_path / "default.gif")
     with Image.open(tmp_path / "default.gif") as image:
-        assert image.size == (1000, 144)  # 80 m at 12.5 px/m: a car is 30 x 15 px
-    narrow = ["env.render_view_ahead=30"]
+        assert image.size == (1000, 115)  # 100 m at 10 px/m: a car is 24 x 12 px
+    narrow = ["env.render_view_ahead=10"]
     evaluate_checkpoint(
         checkpoint, episodes=1, gif=tmp_path / "narrow.gif", scale=1, env_overrides=narrow
     )
     with Image.open(tmp_path / "narrow.gif") as image:
-        assert image.size == (500, 144)
+        assert image.size == (500, 115)
     easy = evaluate_checkpoint(checkpoint, episodes=2)
     hard = evaluate_checkpoint(checkpoint, episodes=2, env_overrides=["env.obstacle_offset=0.625"])
     assert hard["return_mean"] != easy["return_mean"]  # the obstacles moved, so did the cars
@@ -208,11 +208,12 @@ def test_eval_changes_env_settings_on_request(compose, tmp_path, capsys):
 
 
 def test_default_gif_scale_enlarges_small_frames():
-    from smarl.evaluate import GIF_MIN_HEIGHT, gif_scale
+    from smarl.evaluate import GIF_MAX_WIDTH, GIF_MIN_HEIGHT, gif_scale
 
     assert gif_scale(400) == 1 and gif_scale(GIF_MIN_HEIGHT) == 1
     assert gif_scale(58) == 5 and 58 * gif_scale(58) >= GIF_MIN_HEIGHT
-    assert gif_scale(144) == 2  # the highway's 1000 x 144 frame
+    assert gif_scale(115, 1000) == 1  # the highway's 1000 x 115 frame is wide enough
+    assert gif_scale(58, 500) == 2 and 500 * gif_scale(58, 500) <= GIF_MAX_WIDTH
     assert gif_scale(1) == 8  # capped
 
 

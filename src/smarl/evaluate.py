@@ -14,10 +14,10 @@ evaluation seed, so ``episodes=<eval_episodes>`` on a finished run reproduces it
 ``summary.json`` evaluation exactly. It prints the return per agent (mean ± std over episodes)
 and the env's evaluation info. ``gif=`` writes episode 0 (copy 0) with Pillow, each frame
 enlarged by ``scale`` (nearest neighbour, so lines stay sharp; by default the smallest factor
-that makes a frame at least :data:`GIF_MIN_HEIGHT` pixels high, at most 8). ``env.KEY=VALUE``
-arguments change the saved env settings for this evaluation (a policy trained on highway_easy
-driven with hard's offsets, or another render view); a change of what the policies observe
-fails when the policies are loaded.
+that makes a frame at least :data:`GIF_MIN_HEIGHT` pixels high, at most 8 and within
+:data:`GIF_MAX_WIDTH`). ``env.KEY=VALUE`` arguments change the saved env settings for this
+evaluation (a policy trained on highway_easy driven with hard's offsets, or another render
+view); a change of what the policies observe fails when the policies are loaded.
 """
 
 from __future__ import annotations
@@ -45,7 +45,8 @@ USAGE = (
     "[seed=S] [env.KEY=VALUE ...]"
 )
 OPTIONS = {"episodes": int, "gif": str, "fps": float, "scale": int, "seed": int, "device": str}
-GIF_MIN_HEIGHT = 240  # pixels: the default scale enlarges smaller frames (e.g. the highway's)
+GIF_MIN_HEIGHT = 240  # pixels: the default scale enlarges smaller frames...
+GIF_MAX_WIDTH = 1200  # ...unless that makes them wider than this (the highway's wide frames)
 
 
 def find_checkpoint(path: str | Path) -> tuple[Path, dict[str, Any]]:
@@ -60,9 +61,13 @@ def find_checkpoint(path: str | Path) -> tuple[Path, dict[str, Any]]:
     return path, load_checkpoint(path)
 
 
-def gif_scale(frame_height: int) -> int:
-    """The default enlargement: the smallest integer factor reaching GIF_MIN_HEIGHT, <= 8."""
-    return max(1, min(8, -(-GIF_MIN_HEIGHT // max(frame_height, 1))))
+def gif_scale(frame_height: int, frame_width: int = 0) -> int:
+    """The default enlargement: the smallest integer factor reaching GIF_MIN_HEIGHT, at most 8
+    and at most what keeps the frame within GIF_MAX_WIDTH (never below 1)."""
+    factor = min(8, -(-GIF_MIN_HEIGHT // max(frame_height, 1)))
+    if frame_width > 0:
+        factor = min(factor, GIF_MAX_WIDTH // frame_width)
+    return max(1, factor)
 
 
 def write_gif(
@@ -72,7 +77,7 @@ def write_gif(
     (None: :func:`gif_scale`)."""
     from PIL import Image
 
-    scale = gif_scale(frames[0].shape[0]) if scale is None else int(scale)
+    scale = gif_scale(*frames[0].shape[:2]) if scale is None else int(scale)
     images = [Image.fromarray(np.asarray(frame, dtype=np.uint8)) for frame in frames]
     if scale > 1:
         images = [im.resize((im.width * scale, im.height * scale), Image.NEAREST) for im in images]

@@ -156,11 +156,11 @@ class HighwayConfig(EnvConfig):
     # Followers also observe the leader's (acceleration, steering) (SPEC 5.4; the author's
     # scenario_sorted.py). null = on in author dynamics, off in bicycle (today's observation).
     observe_leader_controls: bool | None = None
-    # render(): 80 m of road around the leader at 12.5 px/m, a 1000 x 144 frame in which a car
-    # is 30 x 15 px (enough ahead to show a follower 40-70 m behind its obstacle)
-    render_pixels_per_metre: float = 12.5
-    render_view_behind: float = 10.0  # m behind the leader shown by render()
-    render_view_ahead: float = 70.0  # m ahead of the leader shown by render()
+    # render(): 100 m of road at 10 px/m, a 1000 x 115 frame in which a car is 24 x 12 px, with
+    # room behind the leader for its followers and ahead for the obstacles it closes on
+    render_pixels_per_metre: float = 10.0
+    render_view_behind: float = 40.0  # m behind the leader shown by render()
+    render_view_ahead: float = 60.0  # m ahead of the leader shown by render()
 
 
 @dataclass
