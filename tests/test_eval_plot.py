@@ -205,6 +205,11 @@ def test_eval_changes_env_settings_on_request(compose, tmp_path, capsys):
         smarl_eval([str(checkpoint), "episodes=1", "env.no_such_setting=1"])
     assert exited.value.code == 2
     assert "'env.no_such_setting=1': not an env setting of this run" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as exited:  # fewer observed obstacles: smaller observations
+        smarl_eval([str(checkpoint), "episodes=1", "env.n_observed_obstacles=2"])
+    err = capsys.readouterr().err
+    assert exited.value.code == 2 and err.count("\n") == 1
+    assert "the saved policies do not fit the env with env.n_observed_obstacles=2" in err
 
 
 def test_default_gif_scale_enlarges_small_frames():

@@ -132,7 +132,12 @@ def evaluate_checkpoint(
             ) from None
         frames = []
     algo = make_algo(cfg, env)
-    algo.load_state_dict(state["algo"])
+    try:
+        algo.load_state_dict(state["algo"])
+    except RuntimeError as err:  # torch's size mismatch: what the policies observe changed
+        changed = f" with {' '.join(env_overrides)}" if env_overrides else ""
+        detail = str(err).splitlines()[1].strip() if "\n" in str(err) else str(err)
+        raise ConfigError(f"the saved policies do not fit the env{changed}: {detail}") from None
     seed = int(cfg.seed) + EVAL_SEED_OFFSET if seed is None else int(seed)
     result = evaluate(algo, env, seed, frames=frames)
     if gif is not None and frames:
