@@ -117,6 +117,24 @@ def test_label_keys_name_a_group_even_where_every_run_agrees(sweep, tmp_path):
     assert labels == ["algo.gamma=0.95, algo=maddpg", "algo.gamma=0.95, algo=smarl"]
 
 
+def test_schedule_keys_do_not_name_groups_of_algorithms_without_a_schedule():
+    """MADDPG's config carries the default schedule, which it does not read: beside SMARL
+    linear its legend says algo=maddpg, not "algo=maddpg, schedule=static"."""
+    from smarl.plot import RunData, make_groups
+
+    def run(name: str, algo: str, schedule: str) -> RunData:
+        config = {"algo.name": algo, "schedule.name": schedule, "seed": 0}
+        return RunData(Path(name), config, ["leader"], [0])
+
+    runs = [run("a", "maddpg", "static"), run("b", "m3ddpg", "static"), run("c", "smarl", "linear")]
+    _, groups = make_groups(runs)
+    assert [g.label for g in groups] == [
+        "algo=maddpg",
+        "algo=m3ddpg",
+        "algo=smarl, schedule=linear",
+    ]
+
+
 def test_diagnostics_table_averages_the_leaders_diagnostics_over_training_and_seeds(sweep):
     """Tables 4.1/4.2: only SMARL logs L_p, L_f, g_p, g_f; checked against the raw scalars."""
     import csv

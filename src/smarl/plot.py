@@ -152,12 +152,25 @@ def group_keys(runs: Sequence[RunData]) -> list[str]:
     ]
 
 
+def ignores_schedule(run: RunData) -> bool:
+    """A run of a registered algorithm that reads no alpha schedule (MADDPG, M3DDPG): its
+    ``schedule.*`` settings are the config's defaults and name no difference."""
+    from smarl.registry import ALGOS
+
+    name = run.config.get("algo.name")
+    return name in ALGOS and not getattr(ALGOS.get(name), "uses_schedule", True)
+
+
 def group_label(run: RunData, keys: Sequence[str]) -> str:
-    """``algo=smarl, schedule.alpha=0.5``: ``group.name`` keys are shown as the group choice."""
+    """``algo=smarl, schedule.alpha=0.5``: ``group.name`` keys are shown as the group choice;
+    ``schedule.*`` keys are left out for algorithms that read no schedule."""
     if not keys:
         return "all runs"
+    skip_schedule = ignores_schedule(run)
     parts = []
     for key in (k for k in keys if k in run.config):
+        if skip_schedule and key.startswith("schedule."):
+            continue
         shown = key[: -len(".name")] if key.endswith(".name") else key
         parts.append(f"{shown}={run.config.get(key)}")
     return ", ".join(parts)

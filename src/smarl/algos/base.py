@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, ClassVar
 
 import torch
 from torch import Tensor
@@ -32,6 +32,10 @@ class TrainContext:
 
 class Algorithm(ABC):
     """A multi-agent learner over the roles of one env spec."""
+
+    # Whether the learner reads ``ctx.schedule`` (an alpha schedule): SMARL does, MADDPG and
+    # M3DDPG do not, so their runs' ``schedule.*`` settings name no difference (smarl.plot).
+    uses_schedule: ClassVar[bool] = False
 
     def __init__(self, cfg: Any, ctx: TrainContext) -> None:
         self.cfg = cfg

@@ -104,6 +104,8 @@ def l1_norm(grad: list[Tensor]) -> Tensor:
 class SMARL(MADDPG):
     """MADDPG with the env's hierarchy, the response cascade and the follower gradient."""
 
+    uses_schedule = True  # alpha of the follower term (thesis eqs. 4.2, 4.3) comes from it
+
     def __init__(self, cfg: Any, ctx: TrainContext) -> None:
         if ctx.schedule is None:
             raise ConfigError("smarl needs an alpha schedule (the `schedule` config group)")
