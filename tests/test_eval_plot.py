@@ -117,16 +117,23 @@ def test_label_keys_name_a_group_even_where_every_run_agrees(sweep, tmp_path):
     assert labels == ["algo.gamma=0.95, algo=maddpg", "algo.gamma=0.95, algo=smarl"]
 
 
-def test_schedule_keys_do_not_name_groups_of_algorithms_without_a_schedule():
+def test_schedule_and_render_keys_do_not_name_groups_where_they_change_nothing():
     """MADDPG's config carries the default schedule, which it does not read: beside SMARL
-    linear its legend says algo=maddpg, not "algo=maddpg, schedule=static"."""
+    linear its legend says algo=maddpg, not "algo=maddpg, schedule=static"; env.render_* keys
+    are display settings and name no group."""
     from smarl.plot import RunData, make_groups
 
     def run(name: str, algo: str, schedule: str) -> RunData:
-        config = {"algo.name": algo, "schedule.name": schedule, "seed": 0}
+        # render settings changed between these runs: display only, they name no group
+        render = len(name)
+        config = {"algo.name": algo, "schedule.name": schedule, "env.render_x": render, "seed": 0}
         return RunData(Path(name), config, ["leader"], [0])
 
-    runs = [run("a", "maddpg", "static"), run("b", "m3ddpg", "static"), run("c", "smarl", "linear")]
+    runs = [
+        run("a", "maddpg", "static"),
+        run("bb", "m3ddpg", "static"),
+        run("c", "smarl", "linear"),
+    ]
     _, groups = make_groups(runs)
     assert [g.label for g in groups] == [
         "algo=maddpg",

@@ -148,6 +148,7 @@ def group_keys(runs: Sequence[RunData]) -> list[str]:
         key
         for key in keys
         if key not in NON_GROUP_KEYS
+        and not key.rpartition(".")[2].startswith("render_")  # display only (env.render_*)
         and len({json.dumps(run.config[key], default=str) for run in runs if key in run.config}) > 1
     ]
 
