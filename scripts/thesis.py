@@ -19,7 +19,8 @@ cut-off sweep continues where it stopped (docs/running.md "Sweeps").
 ``curves_eval_return.csv`` with every run's evaluation curve, from which ``smarl-plot <csv>``
 redraws the figure without the run folders) and the comparison
 ``results/thesis/<env>/compare/``: MADDPG, the best static and the
-best scheduled SMARL group (highest mean final leader return), plus ``exact``.
+best scheduled SMARL group (highest mean final leader return), plus ``exact``; and
+``results/thesis/<env>/headline/``: SMARL linear beside MADDPG (the README's comparison).
 """
 
 from __future__ import annotations
@@ -96,6 +97,7 @@ WHAT = {
     "static": "SMARL with static alpha",
     "schedules": "SMARL with variable alpha",
     "compare": "MADDPG vs SMARL static alpha vs SMARL variable alpha",
+    "headline": "SMARL with the linear schedule vs MADDPG",
 }
 
 
@@ -149,15 +151,25 @@ def select_best(runs: list[Any], rows: list[dict[str, Any]], label_keys: Any) ->
 
 
 def plot_env(env: str) -> None:
+    from smarl.plot import load_run
+
     compare: list[Path] = []
+    headline: list[Path] = []  # the README's comparison: SMARL linear beside MADDPG
     for group in GROUPS:
         runs = finished_runs(env, group)
         if not runs:
             continue
         rows = plot(env, group, runs)
         compare += best_group(runs, rows, group) if group in ("static", "schedules") else runs
+        if group == "schedules":
+            linear = [p for p in runs if load_run(p).config.get("schedule.name") == "linear"]
+            headline += linear
+        elif group == "maddpg":
+            headline += runs
     if compare:
         plot(env, "compare", compare)
+    if finished_runs(env, "maddpg") and len(headline) > len(finished_runs(env, "maddpg")):
+        plot(env, "headline", headline)
 
 
 def main(argv: list[str] | None = None) -> None:
