@@ -128,13 +128,6 @@ def plot(env: str, group: str, runs: list[Path]) -> list[dict[str, Any]]:
     return result["rows"]
 
 
-def best_group(runs: list[Path], rows: list[dict[str, Any]], group: str) -> list[Path]:
-    """The run folders of the subgroup of ``group`` with the highest mean final leader return."""
-    from smarl.plot import load_run
-
-    return select_best([load_run(p) for p in runs], rows, LABEL_KEYS.get(group, ()))
-
-
 def select_best(runs: list[Any], rows: list[dict[str, Any]], label_keys: Any) -> list[Path]:
     """The folders of the runs (``smarl.plot.RunData``) in the table row group with the highest
     mean final leader return, grouped as the plot grouped them (by ``label_keys`` too, so a
@@ -154,22 +147,26 @@ def plot_env(env: str) -> None:
     from smarl.plot import load_run
 
     compare: list[Path] = []
-    headline: list[Path] = []  # the README's comparison: SMARL linear beside MADDPG
+    linear: list[Path] = []  # the README's headline: SMARL linear beside MADDPG
+    maddpg: list[Path] = []
     for group in GROUPS:
         runs = finished_runs(env, group)
         if not runs:
             continue
         rows = plot(env, group, runs)
-        compare += best_group(runs, rows, group) if group in ("static", "schedules") else runs
-        if group == "schedules":
-            linear = [p for p in runs if load_run(p).config.get("schedule.name") == "linear"]
-            headline += linear
-        elif group == "maddpg":
-            headline += runs
+        if group in ("static", "schedules"):
+            loaded = [load_run(p) for p in runs]
+            compare += select_best(loaded, rows, LABEL_KEYS[group])
+            if group == "schedules":
+                linear = [r.folder for r in loaded if r.config.get("schedule.name") == "linear"]
+        else:
+            compare += runs
+            if group == "maddpg":
+                maddpg = runs
     if compare:
         plot(env, "compare", compare)
-    if finished_runs(env, "maddpg") and len(headline) > len(finished_runs(env, "maddpg")):
-        plot(env, "headline", headline)
+    if linear and maddpg:
+        plot(env, "headline", linear + maddpg)
 
 
 def main(argv: list[str] | None = None) -> None:
