@@ -10,10 +10,15 @@ Groups (3 seeds each, the env's preset, SMARL with the thesis's alpha_over_m + u
 step, sigmoid (5.5, 5.8, 5.11, 5.13), ``maddpg`` (the baseline of 5.6, 5.9, 5.12, 5.14) and
 ``exact`` (not in the thesis: SMARL with the exact Stackelberg gradient, static alpha 1).
 
-Sweeps run with the joblib launcher, 2 jobs at a time (``-- hydra.launcher.n_jobs=1`` for one),
-into ``<runs>/<env>/<group>`` (``--runs``, default ``outputs/thesis``; a folder outside the
-clone keeps the checkpoints when the clone is laid anew): run the same command again and a
-cut-off sweep continues where it stopped (docs/running.md "Sweeps").
+A group's jobs run 2 at a time (``run --jobs N``), each in the folder a ``smarl-run -m`` sweep of
+the same overrides would give it, under ``<runs>/<env>/<group>`` (``--runs``, default
+``outputs/thesis``; a folder outside the clone keeps the checkpoints when the clone is laid
+anew): run the same command again and a cut-off sweep continues where it stopped, a killed job
+from its last checkpoint (docs/running.md "Sweeps"). A job recorded in the group's committed
+results (``results/thesis/<env>/<group>/curves_eval_return.csv``) is not run again, and
+``plot`` draws it from there: the results are the ledger of finished runs, so a new machine
+without the run folders goes on with the jobs not yet run. Delete a group's results folder to
+run it anew (e.g. after its env changed).
 ``plot`` writes, from the runs that have finished, ``results/thesis/<env>/<group>/``
 (``smarl-plot``: the figure titled with its thesis number, the final-return table, and
 ``curves_eval_return.csv`` with every run's evaluation curve, from which ``smarl-plot <csv>``
@@ -26,8 +31,10 @@ best scheduled SMARL group (highest mean final leader return), plus ``exact``; a
 from __future__ import annotations
 
 import argparse
+import re
 import subprocess
 import sys
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
@@ -62,20 +69,79 @@ def results_dir(env: str, group: str) -> Path:
     return RESULTS / env / group
 
 
-def run_group(env: str, group: str, extra: list[str]) -> None:
-    command = [
-        str(BIN / "smarl-run"),
-        "-m",
-        "hydra/launcher=parallel",
-        f"env={env}",
-        *GROUPS[group],
-        SEEDS,
-        "checkpoint_interval=25000",
-        *extra,
-        f"hydra.sweep.dir={sweep_dir(env, group)}",
-    ]
+def sweep_jobs(env: str, group: str, extra: list[str]) -> list[tuple[int, list[str]]]:
+    """The group's jobs as a ``smarl-run -m`` sweep of the same overrides numbers them:
+    (job number, overrides), by Hydra's basic sweeper itself (the cartesian product in
+    command-line order, seeds varying fastest)."""
+    from hydra._internal.core_plugins.basic_sweeper import BasicSweeper
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+
+    overrides = [f"env={env}", *GROUPS[group], SEEDS, "checkpoint_interval=25000", *extra]
+    parsed = OverridesParser.create().parse_overrides(overrides)
+    (jobs,) = BasicSweeper.split_arguments(parsed, max_batch_size=None)
+    return list(enumerate(jobs))
+
+
+def override_dirname(overrides: list[str]) -> str:
+    """Hydra's ``hydra.job.override_dirname`` of a job: its sorted overrides, Hydra's own
+    (``hydra.*``, ``hydra/...``) excepted."""
+    return ",".join(sorted(o for o in overrides if not o.lstrip("+~").startswith("hydra")))
+
+
+def job_key(name: str) -> str:
+    """A job's identity: its folder name without Hydra's ``<number>_`` prefix, i.e. its
+    ``override_dirname`` (the sorted ``key=value`` overrides), the same whatever the job's
+    number in the sweep that ran it."""
+    return re.sub(r"^\d+_", "", name)
+
+
+def recorded_runs(env: str, group: str) -> list[Any]:
+    """The group's runs recorded in its committed results (``curves_eval_return.csv`` and its
+    ``_runs.json``): finished runs, kept when their run folders are gone (a new machine)."""
+    from smarl.plot import read_curves
+
+    curves = results_dir(env, group) / "curves_eval_return.csv"
+    return read_curves(curves, "eval/return") if curves.is_file() else []
+
+
+def run_group(env: str, group: str, extra: list[str], jobs: int) -> None:
+    """Train the group's jobs that are neither recorded in its results nor finished in its
+    sweep folder, ``jobs`` at a time, each as a one-job Hydra multirun in the folder a full
+    sweep would give it (so that a job cut off in an earlier session resumes there)."""
+    recorded = {job_key(run.folder.name) for run in recorded_runs(env, group)}
+    sweep = sweep_dir(env, group)
+    existing = {job_key(p.name): p.name for p in sweep.glob("*") if p.is_dir()}
+    commands = []
+    for number, overrides in sweep_jobs(env, group, extra):
+        key = override_dirname(overrides)
+        if key in recorded:
+            print(f"= {group}/{key}: recorded in {results_dir(env, group)}", flush=True)
+            continue
+        folder = existing.get(key, f"{number}_{key}")
+        if (sweep / folder / "summary.json").is_file():
+            print(f"= {group}/{folder}: finished", flush=True)
+            continue
+        commands.append(
+            [
+                str(BIN / "smarl-run"),
+                "-m",
+                *overrides,
+                f"hydra.sweep.dir={sweep}",
+                f"hydra.sweep.subdir='{folder}'",  # quoted: the name holds = and ,
+            ]
+        )
+    failed = []
+    with ThreadPoolExecutor(max_workers=jobs) as pool:
+        for command, code in zip(commands, pool.map(launch, commands), strict=True):
+            if code:
+                failed.append(command[-1].partition("=")[2].strip("'"))
+    if failed:
+        raise SystemExit(f"thesis.py: {len(failed)} job(s) of {env}/{group} failed: {failed}")
+
+
+def launch(command: list[str]) -> int:
     print("+", " ".join(command), flush=True)
-    subprocess.run(command, check=True, cwd=ROOT)
+    return subprocess.run(command, cwd=ROOT).returncode
 
 
 # The thesis's figure for each env and group ("compare": MADDPG beside the best static and the
@@ -101,12 +167,17 @@ WHAT = {
 }
 
 
-def finished_runs(env: str, group: str) -> list[Path]:
-    """The group's run folders whose run has ended (``summary.json``): a run still training
-    has no final point yet."""
-    from smarl.plot import find_runs
+def group_runs(env: str, group: str) -> list[Any]:
+    """The group's finished runs (``smarl.plot.RunData``): those recorded in its results and
+    those whose run folder has a ``summary.json`` (a run still training has no final point);
+    a job in both is read from its folder."""
+    from smarl.plot import find_runs, load_run
 
-    return [p for p in find_runs(sweep_dir(env, group)) if (p / "summary.json").is_file()]
+    ended = [p for p in find_runs(sweep_dir(env, group)) if (p / "summary.json").is_file()]
+    folders = [load_run(p) for p in ended]
+    runs = {job_key(run.folder.name): run for run in recorded_runs(env, group)}
+    runs.update({job_key(run.folder.name): run for run in folders})
+    return list(runs.values())
 
 
 def title(env: str, group: str) -> str:
@@ -115,12 +186,12 @@ def title(env: str, group: str) -> str:
     return f"{name} (thesis Figure {number})" if number else name
 
 
-def plot(env: str, group: str, runs: list[Path]) -> list[dict[str, Any]]:
+def plot(env: str, group: str, runs: list[Any]) -> list[dict[str, Any]]:
     """Figure, final-return table and curves CSV of ``runs`` into the group's results folder;
     the table's rows."""
-    from smarl.plot import plot_folder
+    from smarl.plot import plot_runs
 
-    result = plot_folder(
+    result = plot_runs(
         runs, results_dir(env, group), title=title(env, group), label_keys=LABEL_KEYS.get(group, ())
     )
     runs_groups = f"{result['runs']} runs in {result['groups']} groups"
@@ -128,15 +199,15 @@ def plot(env: str, group: str, runs: list[Path]) -> list[dict[str, Any]]:
     return result["rows"]
 
 
-def select_best(runs: list[Any], rows: list[dict[str, Any]], label_keys: Any) -> list[Path]:
-    """The folders of the runs (``smarl.plot.RunData``) in the table row group with the highest
-    mean final leader return, grouped as the plot grouped them (by ``label_keys`` too, so a
-    group of one subgroup, e.g. a schedules sweep with only linear finished, is found)."""
+def select_best(runs: list[Any], rows: list[dict[str, Any]], label_keys: Any) -> list[Any]:
+    """The runs (``smarl.plot.RunData``) in the table row group with the highest mean final
+    leader return, grouped as the plot grouped them (by ``label_keys`` too, so a group of one
+    subgroup, e.g. a schedules sweep with only linear finished, is found)."""
     from smarl.plot import make_groups
 
     best = max((r for r in rows if r["level"] == 0), key=lambda r: r["final_mean"])["group"]
     _, groups = make_groups(runs, label_keys)
-    chosen = [run.folder for g in groups if g.label == best for run in g.runs]
+    chosen = [run for g in groups if g.label == best for run in g.runs]
     if not chosen:
         labels = [g.label for g in groups]
         raise RuntimeError(f"no runs in the best group {best!r} (groups: {labels})")
@@ -144,21 +215,18 @@ def select_best(runs: list[Any], rows: list[dict[str, Any]], label_keys: Any) ->
 
 
 def plot_env(env: str) -> None:
-    from smarl.plot import load_run
-
-    compare: list[Path] = []
-    linear: list[Path] = []  # the README's headline: SMARL linear beside MADDPG
-    maddpg: list[Path] = []
+    compare: list[Any] = []
+    linear: list[Any] = []  # the README's headline: SMARL linear beside MADDPG
+    maddpg: list[Any] = []
     for group in GROUPS:
-        runs = finished_runs(env, group)
+        runs = group_runs(env, group)
         if not runs:
             continue
         rows = plot(env, group, runs)
         if group in ("static", "schedules"):
-            loaded = [load_run(p) for p in runs]
-            compare += select_best(loaded, rows, LABEL_KEYS[group])
+            compare += select_best(runs, rows, LABEL_KEYS[group])
             if group == "schedules":
-                linear = [r.folder for r in loaded if r.config.get("schedule.name") == "linear"]
+                linear = [r for r in runs if r.config.get("schedule.name") == "linear"]
         else:
             compare += runs
             if group == "maddpg":
@@ -177,15 +245,18 @@ def main(argv: list[str] | None = None) -> None:
     p_run.add_argument("env")
     p_run.add_argument("group", choices=[*GROUPS, "all"])
     p_run.add_argument("overrides", nargs="*", help="Hydra overrides for every job (after --)")
+    p_run.add_argument("--jobs", type=int, default=2, help="jobs at a time (default 2)")
     p_plot = sub.add_parser("plot", help="figures and tables of an env's finished groups")
     p_plot.add_argument("env")
     parser.add_argument("--runs", type=Path, default=RUNS, help="where the sweeps live")
     parser.add_argument("--results", type=Path, default=RESULTS, help="where plot writes")
     args = parser.parse_args(argv)
     RUNS, RESULTS = args.runs.resolve(), args.results.resolve()
+    if args.command == "run" and any(o.startswith("hydra.launcher.") for o in args.overrides):
+        parser.error("jobs run one Hydra job each; set how many at a time with --jobs N")
     if args.command == "run":
         for group in GROUPS if args.group == "all" else [args.group]:
-            run_group(args.env, group, args.overrides)
+            run_group(args.env, group, args.overrides, args.jobs)
     else:
         plot_env(args.env)
 

@@ -1,4 +1,5 @@
-"""scripts/thesis.py: a group's sweep runs, resumes (a finished sweep only re-reports) and plots.
+"""scripts/thesis.py: a group's sweep runs, resumes (finished and recorded jobs are not run
+again) and plots.
 
 A market group at a few hundred steps stands in for the chapter-5 sweeps (same driver, same
 launcher, same plot), one job at a time.
@@ -15,7 +16,6 @@ from pathlib import Path
 
 SCRIPT = Path(__file__).resolve().parents[1] / "scripts" / "thesis.py"
 TINY = [
-    "hydra.launcher.n_jobs=1",
     "total_steps=512",
     "num_envs=64",
     "warmup_steps=256",
@@ -29,6 +29,8 @@ TINY = [
 def thesis(tmp_path: Path, *args: str) -> subprocess.CompletedProcess:
     cmd = [sys.executable, str(SCRIPT), "--runs", str(tmp_path / "runs")]
     cmd += ["--results", str(tmp_path / "results"), *args]
+    if args[0] == "run":
+        cmd.insert(cmd.index("run") + 1, "--jobs=1")
     done = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
     assert done.returncode == 0, f"{done.stdout[-2000:]}\n{done.stderr[-3000:]}"
     return done
@@ -41,11 +43,16 @@ def test_a_group_runs_resumes_and_plots(tmp_path: Path) -> None:
     first = [json.loads((job / "summary.json").read_text()) for job in jobs]
     assert [s["seed"] for s in first] == [0, 1, 2] and {s["env_steps"] for s in first} == {512}
 
-    thesis(tmp_path, "run", "market", "maddpg", "--", *TINY)  # the same command again
+    done = thesis(tmp_path, "run", "market", "maddpg", "--", *TINY)  # the same command again
+    assert done.stdout.count(": finished") == 3 and "+ " not in done.stdout  # nothing launched
     again = [json.loads((job / "summary.json").read_text()) for job in jobs]
-    assert [s["eval"] for s in again] == [s["eval"] for s in first]  # nothing retrained
-    assert all(s["process"]["resumed_from"] is None for s in first)
-    assert all("step_" in s["process"]["resumed_from"] for s in again)  # the final checkpoint
+    assert again == first
+
+    # a job killed after a checkpoint resumes from it in its folder
+    (jobs[1] / "summary.json").unlink()
+    thesis(tmp_path, "run", "market", "maddpg", "--", *TINY)
+    resumed = json.loads((jobs[1] / "summary.json").read_text())
+    assert resumed["eval"] == first[1]["eval"] and "step_" in resumed["process"]["resumed_from"]
 
     thesis(tmp_path, "plot", "market")
     results = tmp_path / "results" / "market"
@@ -54,6 +61,42 @@ def test_a_group_runs_resumes_and_plots(tmp_path: Path) -> None:
     assert len(curves) == 1 + 3 * 2 * 2  # header + 3 seeds x 2 roles x 2 evaluations
     table = (results / "compare" / "final_eval_return.csv").read_text()
     assert table.count("\n") == 3 and table.count(",3,0 1 2,") == 2  # a row per role, 3 seeds
+
+
+def test_recorded_runs_are_not_run_again_and_are_plotted_without_their_folders(
+    tmp_path: Path,
+) -> None:
+    """The committed results are the ledger of finished runs: on a new machine (run folders
+    gone) the same command runs only the jobs not recorded, and plot draws both."""
+    thesis(tmp_path, "run", "market", "maddpg", "--", *TINY, "seed=0,1")
+    thesis(tmp_path, "plot", "market")
+    results = tmp_path / "results" / "market" / "maddpg"
+    recorded = (results / "curves_eval_return.csv").read_text()
+    subprocess.run(["rm", "-r", str(tmp_path / "runs")], check=True)  # a new machine
+
+    done = thesis(tmp_path, "run", "market", "maddpg", "--", *TINY)  # seeds 0, 1, 2
+    assert done.stdout.count(": recorded in ") == 2
+    jobs = sorted(p.name for p in (tmp_path / "runs" / "market" / "maddpg").glob("*seed=*"))
+    assert len(jobs) == 1 and jobs[0].startswith("2_") and ",seed=2," in jobs[0]
+
+    thesis(tmp_path, "plot", "market")
+    curves = (results / "curves_eval_return.csv").read_text().splitlines()
+    assert len(curves) == 1 + 3 * 2 * 2  # seeds 0 and 1 from the ledger, 2 from its folder
+    assert set(recorded.splitlines()) < set(curves)
+    table = (results / "final_eval_return.csv").read_text()
+    assert table.count(",3,0 1 2,") == 2
+
+
+def test_sweep_jobs_are_numbered_as_hydra_numbers_them() -> None:
+    driver = load_driver()
+    jobs = driver.sweep_jobs("market", "static", ["algo.model.actor_hidden=[8,8]"])
+    assert len(jobs) == 15 and jobs[0][0] == 0 and jobs[-1][0] == 14
+    number, overrides = jobs[4]  # alpha 0.25, seed 1: alpha outer, seeds fastest
+    assert "schedule.alpha=0.25" in overrides and "seed=1" in overrides
+    assert "algo.model.actor_hidden=[8,8]" in overrides  # a list value is one value
+    name = driver.override_dirname([*overrides, "hydra.job.chdir=false"])
+    assert name.startswith("algo.model.actor_hidden=[8,8],algo=smarl,") and "hydra" not in name
+    assert driver.job_key(f"{number}_{name}") == name
 
 
 def test_a_job_killed_before_its_first_checkpoint_starts_over(tmp_path: Path) -> None:
@@ -85,7 +128,8 @@ def test_a_job_killed_before_its_first_checkpoint_starts_over(tmp_path: Path) ->
 def test_a_job_held_by_a_live_process_is_refused(tmp_path: Path) -> None:
     thesis(tmp_path, "run", "market", "maddpg", "--", *TINY, "seed=0")
     (job,) = (tmp_path / "runs" / "market" / "maddpg").glob("*seed=0*")
-    subprocess.run(["rm", "-r", str(job / "checkpoints")], check=True)
+    for item in [job / "checkpoints", job / "summary.json"]:  # as a job still training
+        subprocess.run(["rm", "-r", str(item)], check=True)
     (job / "run.claim").write_text(f"pid {os.getpid()} host {socket.gethostname()}\n")
     cmd = [
         sys.executable,
@@ -93,6 +137,7 @@ def test_a_job_held_by_a_live_process_is_refused(tmp_path: Path) -> None:
         "--runs",
         str(tmp_path / "runs"),
         "run",
+        "--jobs=1",
         "market",
         "maddpg",
         "--",
@@ -126,7 +171,7 @@ def test_the_best_group_is_found_when_a_sweep_has_one_subgroup() -> None:
     linear = [run("a", "linear", 1.0), run("b", "linear", 1.0)]
     rows = [{"group": "schedule=linear", "level": 0, "final_mean": -1.0}]
     keys = driver.LABEL_KEYS["schedules"]
-    assert driver.select_best(linear, rows, keys) == [Path("a"), Path("b")]
+    assert driver.select_best(linear, rows, keys) == linear
 
     static = [run("c", "static", 0.0), run("d", "static", 0.5), run("e", "static", 0.5)]
     rows = [
@@ -134,4 +179,4 @@ def test_the_best_group_is_found_when_a_sweep_has_one_subgroup() -> None:
         {"group": "schedule.alpha=0.5", "level": 0, "final_mean": -2.0},
         {"group": "schedule.alpha=0.5", "level": 1, "final_mean": 9.0},  # followers do not count
     ]
-    assert driver.select_best(static, rows, driver.LABEL_KEYS["static"]) == [Path("d"), Path("e")]
+    assert driver.select_best(static, rows, driver.LABEL_KEYS["static"]) == static[1:]

@@ -435,26 +435,46 @@ def plot_folder(
     to compare groups of different sweeps; or in curves CSVs); returns the paths written."""
     folders = [folder] if isinstance(folder, str | Path) else list(folder)
     runs = load_runs(folders, tag)
-    folder = folders[0]
+    out = Path(out) if out is not None else Path(folders[0]).with_suffix("") / "plots"
+    # a curves CSV read as input is not rewritten from itself
+    rewrite = not any(Path(f).resolve() == (out / curves_name(tag)).resolve() for f in folders)
+    return plot_runs(runs, out, tag, title, label_keys, write_curves_csv=rewrite)
+
+
+def curves_name(tag: str) -> str:
+    return f"curves_{tag.replace('/', '_')}.csv"
+
+
+def plot_runs(
+    runs: Sequence[RunData],
+    out: str | Path,
+    tag: str = "eval/return",
+    title: str | None = None,
+    label_keys: Sequence[str] = (),
+    write_curves_csv: bool = True,
+) -> dict[str, Any]:
+    """The figure, final-return tables and curves CSV of ``runs`` (from run folders or curves
+    CSVs, :func:`load_runs`) into ``out``; returns the paths written, the group and run
+    counts and the table's rows."""
     structures = {(tuple(r.roles), tuple(r.levels)) for r in runs}
     if len(structures) > 1:
         raise ValueError(
-            f"runs in {folder} have different roles/levels ({len(structures)} kinds); "
+            f"runs for {out} have different roles/levels ({len(structures)} kinds); "
             "plot one env at a time"
         )
     if not any(run.role_curve(tag, run.roles[0]) for run in runs):
-        raise ValueError(f"no run in {folder} has the scalar {tag!r}")
+        raise ValueError(f"no run for {out} has the scalar {tag!r}")
     keys, groups = make_groups(runs, label_keys)
-    out = Path(out) if out is not None else Path(folder).with_suffix("") / "plots"
+    out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     stem = tag.replace("/", "_")
     figure = out / f"{stem}.png"
     csv_path, md_path = out / f"final_{stem}.csv", out / f"final_{stem}.md"
-    curves_path = out / f"curves_{stem}.csv"
+    curves_path = out / curves_name(tag)
     plot_groups(groups, tag, figure, title)
     rows = final_rows(groups, keys, tag)
     write_tables(rows, csv_path, md_path, tag)
-    if not any(Path(f).resolve() == curves_path.resolve() for f in folders):
+    if write_curves_csv:
         write_curves(runs, tag, curves_path)
     return {
         "figure": figure,
