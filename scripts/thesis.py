@@ -18,7 +18,7 @@ from its last checkpoint (docs/running.md "Sweeps"). A job recorded in the group
 results (``results/thesis/<env>/<group>/curves_eval_return.csv``) is not run again, and
 ``plot`` draws it from there: the results are the ledger of finished runs, so a new machine
 without the run folders goes on with the jobs not yet run. Delete a group's results folder to
-run it anew (e.g. after its env changed).
+run it anew (e.g. after its env changed); ``run --dry-run`` prints which jobs would run.
 ``plot`` writes, from the runs that have finished, ``results/thesis/<env>/<group>/``
 (``smarl-plot``: the figure titled with its thesis number, the final-return table, and
 ``curves_eval_return.csv`` with every run's evaluation curve, from which ``smarl-plot <csv>``
@@ -104,10 +104,11 @@ def recorded_runs(env: str, group: str) -> list[Any]:
     return read_curves(curves, "eval/return") if curves.is_file() else []
 
 
-def run_group(env: str, group: str, extra: list[str], jobs: int) -> None:
+def run_group(env: str, group: str, extra: list[str], jobs: int, dry_run: bool = False) -> None:
     """Train the group's jobs that are neither recorded in its results nor finished in its
     sweep folder, ``jobs`` at a time, each as a one-job Hydra multirun in the folder a full
-    sweep would give it (so that a job cut off in an earlier session resumes there)."""
+    sweep would give it (so that a job cut off in an earlier session resumes there);
+    ``dry_run`` only prints what would run."""
     recorded = {job_key(run.folder.name) for run in recorded_runs(env, group)}
     sweep = sweep_dir(env, group)
     existing = {job_key(p.name): p.name for p in sweep.glob("*") if p.is_dir()}
@@ -130,6 +131,10 @@ def run_group(env: str, group: str, extra: list[str], jobs: int) -> None:
                 f"hydra.sweep.subdir='{folder}'",  # quoted: the name holds = and ,
             ]
         )
+    if dry_run:
+        for command in commands:
+            print("would run:", command[-1].partition("=")[2].strip("'"), flush=True)
+        return
     failed = []
     with ThreadPoolExecutor(max_workers=jobs) as pool:
         for command, code in zip(commands, pool.map(launch, commands), strict=True):
@@ -246,6 +251,7 @@ def main(argv: list[str] | None = None) -> None:
     p_run.add_argument("group", choices=[*GROUPS, "all"])
     p_run.add_argument("overrides", nargs="*", help="Hydra overrides for every job (after --)")
     p_run.add_argument("--jobs", type=int, default=2, help="jobs at a time (default 2)")
+    p_run.add_argument("--dry-run", action="store_true", help="print the jobs it would run")
     p_plot = sub.add_parser("plot", help="figures and tables of an env's finished groups")
     p_plot.add_argument("env")
     parser.add_argument("--runs", type=Path, default=RUNS, help="where the sweeps live")
@@ -256,7 +262,7 @@ def main(argv: list[str] | None = None) -> None:
         parser.error("jobs run one Hydra job each; set how many at a time with --jobs N")
     if args.command == "run":
         for group in GROUPS if args.group == "all" else [args.group]:
-            run_group(args.env, group, args.overrides, args.jobs)
+            run_group(args.env, group, args.overrides, args.jobs, args.dry_run)
     else:
         plot_env(args.env)
 

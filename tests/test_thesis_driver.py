@@ -74,6 +74,10 @@ def test_recorded_runs_are_not_run_again_and_are_plotted_without_their_folders(
     recorded = (results / "curves_eval_return.csv").read_text()
     subprocess.run(["rm", "-r", str(tmp_path / "runs")], check=True)  # a new machine
 
+    plan = thesis(tmp_path, "run", "--dry-run", "market", "maddpg", "--", *TINY)
+    assert plan.stdout.count(": recorded in ") == 2 and plan.stdout.count("would run: 2_") == 1
+    assert not (tmp_path / "runs").exists()  # a dry run launches nothing
+
     done = thesis(tmp_path, "run", "market", "maddpg", "--", *TINY)  # seeds 0, 1, 2
     assert done.stdout.count(": recorded in ") == 2
     jobs = sorted(p.name for p in (tmp_path / "runs" / "market" / "maddpg").glob("*seed=*"))
