@@ -112,7 +112,7 @@ def run_group(env: str, group: str, extra: list[str], jobs: int, dry_run: bool =
     recorded = {job_key(run.folder.name) for run in recorded_runs(env, group)}
     sweep = sweep_dir(env, group)
     existing = {job_key(p.name): p.name for p in sweep.glob("*") if p.is_dir()}
-    commands = []
+    pending: list[tuple[str, list[str]]] = []  # (job folder, command)
     for number, overrides in sweep_jobs(env, group, extra):
         key = override_dirname(overrides)
         if key in recorded:
@@ -122,24 +122,15 @@ def run_group(env: str, group: str, extra: list[str], jobs: int, dry_run: bool =
         if (sweep / folder / "summary.json").is_file():
             print(f"= {group}/{folder}: finished", flush=True)
             continue
-        commands.append(
-            [
-                str(BIN / "smarl-run"),
-                "-m",
-                *overrides,
-                f"hydra.sweep.dir={sweep}",
-                f"hydra.sweep.subdir='{folder}'",  # quoted: the name holds = and ,
-            ]
-        )
+        command = [str(BIN / "smarl-run"), "-m", *overrides, f"hydra.sweep.dir={sweep}"]
+        pending.append((folder, [*command, f"hydra.sweep.subdir='{folder}'"]))  # holds = and ,
     if dry_run:
-        for command in commands:
-            print("would run:", command[-1].partition("=")[2].strip("'"), flush=True)
+        for folder, _ in pending:
+            print("would run:", folder, flush=True)
         return
-    failed = []
     with ThreadPoolExecutor(max_workers=jobs) as pool:
-        for command, code in zip(commands, pool.map(launch, commands), strict=True):
-            if code:
-                failed.append(command[-1].partition("=")[2].strip("'"))
+        codes = pool.map(launch, [command for _, command in pending])
+        failed = [folder for (folder, _), code in zip(pending, codes, strict=True) if code]
     if failed:
         raise SystemExit(f"thesis.py: {len(failed)} job(s) of {env}/{group} failed: {failed}")
 
@@ -258,9 +249,9 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--results", type=Path, default=RESULTS, help="where plot writes")
     args = parser.parse_args(argv)
     RUNS, RESULTS = args.runs.resolve(), args.results.resolve()
-    if args.command == "run" and any(o.startswith("hydra.launcher.") for o in args.overrides):
-        parser.error("jobs run one Hydra job each; set how many at a time with --jobs N")
     if args.command == "run":
+        if any(o.startswith("hydra.launcher.") for o in args.overrides):
+            parser.error("jobs run one Hydra job each; set how many at a time with --jobs N")
         for group in GROUPS if args.group == "all" else [args.group]:
             run_group(args.env, group, args.overrides, args.jobs, args.dry_run)
     else:
