@@ -1,0 +1,476 @@
+"""``smarl-improve``: rollout policy improvement over a trained run, distilled by DAgger.
+
+    smarl-improve outputs/runs/<run>                    # one improvement step, 8 DAgger rounds
+    smarl-improve outputs/runs/<run> steps=2 rounds=6   # two steps of policy iteration
+    smarl-improve outputs/runs/<run> copies=64 out=improve_small
+
+Why (``docs/highway.md``, issue 33): on the highway every learner here (MADDPG, M3DDPG, SMARL)
+climbs a one-step critic's slope in its own action, and one step of any action is worth less
+(0.04) than the critic's errors in the actions (1 or more), so they settle behind the obstacles.
+This stage improves the trained actors instead with an evaluation that sees several steps of
+real return, for any algorithm's run on an env whose state can be copied and restored:
+
+1. **Choices.** Every ``decision_interval`` (K) steps each role picks one of C choices: a
+   constant action from the grid ``linspace(-1, 1, levels)`` per action dimension, held K steps,
+   or the *base* policy's own (the run's greedy actors for the first step; the previous step's
+   learner for the next).
+2. **Rollout labels** (Bertsekas' rollout algorithm; its multiagent form, Bertsekas 2020, picks
+   role by role). At a decision state the env's state is copied; for role k each choice is
+   held K steps and then every role follows the base for ``horizon`` steps, from the same copy
+   and the same branch random stream. Roles above k hold the choices they made at this
+   decision, roles below it follow the base. Role k's gain of a choice is its discounted
+   return minus that of the base branch (the base's gain is 0).
+3. **The learner** per role: an MLP of the role's observation that regresses all C gains
+   (clipped to +-``gain_clip``; cost-sensitive, so a crashing choice weighs more than a
+   near-tie) and picks the best choice where it beats the base by ``margin``, else the base.
+4. **DAgger** (Ross et al. 2011). Round 0 drives by the rollout labels; every later round drives
+   by the learners alone, labels every decision state they visit, adds them to the data and
+   refits. A learner fitted only on the rollout policy's states is no better than the base;
+   fitted on its own states it keeps most of the rollout's gain.
+
+The folder ``<run>/<out>/`` receives ``rounds.csv`` (one row per fit: labels, loss, regret
+and the learner's greedy evaluation per role), ``step_<s>.pt`` (the learners of step s),
+``progress.pt`` (what a killed run resumes from, after every round) and ``summary.json``.
+This is beyond the thesis, which learns from one-step critics alone.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import sys
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass, field, fields
+from pathlib import Path
+from typing import Any
+
+import torch
+from torch import Tensor, nn
+
+from smarl.algos.base import Algorithm
+from smarl.config import ConfigError
+from smarl.envs.base import BatchedEnv
+
+USAGE = "usage: smarl-improve <run folder or checkpoint> [KEY=VALUE ...] (keys: ImproveConfig)"
+
+
+@dataclass
+class ImproveConfig:
+    """Settings of :func:`improve` (``smarl-improve`` takes each as ``KEY=VALUE``)."""
+
+    steps: int = 1  # steps of policy iteration, each improving on the last one's learner
+    rounds: int = 8  # DAgger rounds per step after round 0 (the rollout policy's own)
+    decision_interval: int = 8  # K: steps a choice is held
+    horizon: int = 40  # steps every role follows the base after the held choice
+    levels: int = 3  # constant actions per action dimension, linspace(-1, 1, levels)
+    margin: float = 0.5  # a choice replaces the base only where it gains more than this
+    gamma: float = 0.99  # discount of the branch returns
+    gain_clip: float = 50.0  # the learner's regression targets are clipped to +-this
+    copies: int = 128  # env copies per episode (labels per decision state and role)
+    fit_steps: int = 6000  # Adam steps per fit, on all labels so far
+    batch_size: int = 512
+    lr: float = 1e-3
+    hidden: list[int] = field(default_factory=lambda: [256, 256])
+    branch_stream: int = 7  # the branches' random stream is seeded stream + decision index
+    eval_episodes: int = 2  # evaluation episodes of `copies` copies, after every fit
+    seed: int = 0
+    out: str = "improve"  # the output folder, inside the run folder
+
+    def __post_init__(self) -> None:
+        positive = ("steps", "decision_interval", "levels", "copies", "fit_steps", "batch_size")
+        for name in positive:
+            if getattr(self, name) < 1:
+                raise ConfigError(f"{name} must be >= 1, got {getattr(self, name)}")
+        if self.rounds < 0 or self.horizon < 0 or self.eval_episodes < 1:
+            raise ConfigError("rounds and horizon must be >= 0, eval_episodes >= 1")
+        if self.levels < 2:
+            raise ConfigError(f"levels must be >= 2, got {self.levels}")
+
+
+BASE = -1  # a role's decision "follow the base policy" (choice index C - 1 in a learner's output)
+
+Actor = Callable[[list[Tensor]], list[Tensor]]  # observations per role -> actions per role
+
+
+def action_grid(act_dim: int, levels: int) -> Tensor:
+    """``[levels**act_dim, act_dim]``: every constant action with each component in
+    ``linspace(-1, 1, levels)`` (the first component varies slowest)."""
+    axis = torch.linspace(-1.0, 1.0, levels)
+    return torch.cartesian_prod(*([axis] * act_dim)).reshape(-1, act_dim)
+
+
+def choice_head(obs_dim: int, n_choices: int, hidden: Sequence[int]) -> nn.Sequential:
+    """The learner of one role: an MLP from its observation to every choice's gain."""
+    layers: list[nn.Module] = []
+    width = obs_dim
+    for h in hidden:
+        layers += [nn.Linear(width, h), nn.ReLU()]
+        width = h
+    layers.append(nn.Linear(width, n_choices))
+    return nn.Sequential(*layers)
+
+
+def pick(gains: Tensor, margin: float) -> Tensor:
+    """``[B]`` decisions from ``[B, C]`` gains (the last column is the base): the best constant
+    action where it beats the base by ``margin``, else BASE."""
+    best_gain, best = gains[:, :-1].max(dim=1)
+    return torch.where(best_gain > margin, best, torch.full_like(best, BASE))
+
+
+class ChoicePolicy:
+    """A stack of learners over an actor, deciding every ``interval`` steps: step s's learners
+    decide first, and where one keeps the base the step below decides, down to the actor
+    (:meth:`decide`, a constant-action index per role or BASE). :meth:`act` turns the decisions
+    into actions, asking the actor only for the roles that follow it."""
+
+    def __init__(
+        self,
+        actor: Actor,
+        grids: list[Tensor],
+        interval: int,
+        margin: float,
+        steps: list[list[nn.Module]] | None = None,
+    ) -> None:
+        self.actor, self.grids, self.interval, self.margin = actor, grids, interval, margin
+        self.steps = [] if steps is None else steps
+
+    @torch.no_grad()
+    def decide(self, obs: list[Tensor], depth: int | None = None) -> list[Tensor]:
+        """Decisions per role of the top ``depth`` steps (all by default; 0: the actor's)."""
+        steps = self.steps if depth is None else self.steps[:depth]
+        decisions = [torch.full((o.shape[0],), BASE, dtype=torch.long) for o in obs]
+        for heads in reversed(steps):
+            for k, head in enumerate(heads):
+                keep = decisions[k] == BASE
+                if keep.any():
+                    decisions[k] = torch.where(keep, pick(head(obs[k]), self.margin), decisions[k])
+        return decisions
+
+    @torch.no_grad()
+    def act(self, obs: list[Tensor], decisions: list[Tensor]) -> list[Tensor]:
+        held = [d != BASE for d in decisions]
+        base = self.actor(obs) if any(bool((~h).any()) for h in held) else None
+        actions = []
+        for k, (d, h) in enumerate(zip(decisions, held, strict=True)):
+            constant = self.grids[k][d.clamp(min=0)]
+            actions.append(constant if base is None else torch.where(h[:, None], constant, base[k]))
+        return actions
+
+
+def _require_state_copy(env: BatchedEnv) -> None:
+    if not callable(getattr(env, "observe", None)) or type(env).state_dict is BatchedEnv.state_dict:
+        raise ConfigError(
+            f"{type(env).__name__} cannot copy and restore its state and observe "
+            "it again (state_dict / load_state_dict / observe()); the highway envs can"
+        )
+
+
+class RolloutLabeller:
+    """The gains of every choice per role at a decision state (module doc, point 2)."""
+
+    def __init__(self, env: BatchedEnv, policy: ChoicePolicy, depth: int, cfg: ImproveConfig):
+        _require_state_copy(env)
+        self.env, self.policy, self.depth, self.cfg = env, policy, depth, cfg
+
+    def branch_return(
+        self, snapshot: dict[str, Any], held: list[Tensor], role: int, stream: int
+    ) -> Tensor:
+        """``[B]``: role ``role``'s discounted return over K + H steps from ``snapshot`` with
+        ``held[j]`` (decisions) held for K steps, then every role on the base."""
+        env, cfg = self.env, self.cfg
+        env.load_state_dict(snapshot)
+        env.generator.manual_seed(cfg.branch_stream + stream)
+        obs = env.observe()
+        ret = torch.zeros(env.num_envs)
+        alive = torch.ones(env.num_envs, dtype=torch.bool)
+        decisions = held
+        for t in range(cfg.decision_interval + cfg.horizon):
+            if t >= cfg.decision_interval and t % cfg.decision_interval == 0:
+                decisions = self.policy.decide(obs, self.depth)
+            step = env.step(self.policy.act(obs, decisions))
+            ret += alive * cfg.gamma**t * step.reward[:, role]
+            alive &= ~step.done
+            obs = step.obs
+        return ret
+
+    @torch.no_grad()
+    def gains(
+        self, snapshot: dict[str, Any], role: int, above: list[Tensor], stream: int
+    ) -> Tensor:
+        """``[B, C]``: role ``role``'s gain of each choice (the base last, 0), the roles above it
+        holding ``above``; the env is left at ``snapshot``'s state."""
+        env = self.env
+        env.load_state_dict(snapshot)
+        base = self.policy.decide(env.observe(), self.depth)
+        held = list(above) + base[len(above) :]
+        reference = self.branch_return(snapshot, held, role, stream)
+        n_constant = self.policy.grids[role].shape[0]
+        columns = []
+        for c in range(n_constant):
+            held[role] = torch.full_like(base[role], c)
+            columns.append(self.branch_return(snapshot, held, role, stream) - reference)
+        env.load_state_dict(snapshot)
+        return torch.stack(columns + [torch.zeros_like(reference)], dim=1)
+
+
+@dataclass
+class EpisodeResult:
+    returns: list[float]  # mean undiscounted return per role
+    terminated: float  # share of copies whose episode ended before its time limit (a crash)
+    info: dict[str, Any]  # the env's evaluation info (crash rate, speed), unlabelled episodes
+    obs: list[Tensor] = field(default_factory=list)  # per role: the labelled decision states
+    gains: list[Tensor] = field(default_factory=list)  # per role: their gains [N, C]
+
+
+def run_episode(
+    env: BatchedEnv,
+    policy: ChoicePolicy,
+    seed: int,
+    labeller: RolloutLabeller | None = None,
+    follow_labels: bool = False,
+) -> EpisodeResult:
+    """One episode in every copy. Every K steps each role decides by ``policy``, or, with
+    ``follow_labels``, by the rollout labels (the rollout policy). With ``labeller`` the decision
+    states of copies still in their first episode are labelled, role by role in hierarchy
+    order (each role's labels given the decisions of the roles above it)."""
+    n_roles, k_steps = env.spec.n_roles, policy.interval
+    obs = env.reset(seed=seed)
+    returns = torch.zeros(env.num_envs, n_roles)
+    alive = torch.ones(env.num_envs, dtype=torch.bool)
+    terminated = torch.zeros(env.num_envs, dtype=torch.bool)
+    data_obs: list[list[Tensor]] = [[] for _ in range(n_roles)]
+    data_gains: list[list[Tensor]] = [[] for _ in range(n_roles)]
+    for t0 in range(0, env.spec.episode_length, k_steps):
+        decisions = policy.decide(obs)
+        if labeller is not None:
+            snapshot = env.state_dict()
+            chosen: list[Tensor] = []
+            for k in range(n_roles):
+                gains = labeller.gains(snapshot, k, chosen, stream=t0)
+                data_obs[k].append(obs[k][alive])
+                data_gains[k].append(gains[alive])
+                chosen.append(pick(gains, policy.margin) if follow_labels else decisions[k])
+            decisions = chosen
+            env.load_state_dict(snapshot)
+        for _ in range(k_steps):
+            step = env.step(policy.act(obs, decisions))
+            returns += step.reward * alive[:, None]
+            terminated |= alive & step.done & ~step.truncated
+            alive &= ~step.done
+            obs = step.obs
+        if not alive.any():
+            break
+    # the branches step the env too, so its own episode statistics hold only without labels
+    info = env.evaluation_info() if labeller is None else {}
+    result = EpisodeResult(
+        [float(x) for x in returns.mean(0)], float(terminated.float().mean()), info
+    )
+    if labeller is not None:
+        result.obs = [torch.cat(o) for o in data_obs]
+        result.gains = [torch.cat(g) for g in data_gains]
+    return result
+
+
+def fit_head(
+    head: nn.Module, obs: Tensor, gains: Tensor, cfg: ImproveConfig, generator: torch.Generator
+) -> dict[str, float]:
+    """Regress all C gains (clipped) by MSE; returns the final batch loss, the agreement with
+    the labels' own picks and the regret (label gain of the label's pick minus of the fit's)."""
+    opt = torch.optim.Adam(head.parameters(), lr=cfg.lr)
+    target = gains.clamp(-cfg.gain_clip, cfg.gain_clip)
+    loss = torch.zeros(())
+    for _ in range(cfg.fit_steps):
+        idx = torch.randint(len(obs), (cfg.batch_size,), generator=generator)
+        loss = (head(obs[idx]) - target[idx]).pow(2).mean()
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+    loss = loss.detach()
+    with torch.no_grad():
+        labels, mine = pick(gains, cfg.margin), pick(head(obs), cfg.margin)
+        column = lambda d: (d % gains.shape[1])[:, None]  # noqa: E731 (BASE -> the last column)
+        regret = gains.gather(1, column(labels)) - gains.gather(1, column(mine))
+    return {
+        "loss": loss.item(),
+        "agreement": float((labels == mine).float().mean()),
+        "regret": float(regret.mean()),
+    }
+
+
+def load_run(path: str | Path, copies: int) -> tuple[Any, BatchedEnv, Algorithm, Path]:
+    """A run's saved config, an env of ``copies`` copies, its algorithm loaded, the run folder."""
+    from smarl.config import typed_config
+    from smarl.evaluate import find_checkpoint
+    from smarl.runner import make_algo, make_env
+
+    checkpoint, state = find_checkpoint(path)
+    cfg = typed_config(state["config"])
+    env = make_env(cfg, copies)
+    algo = make_algo(cfg, env)
+    algo.load_state_dict(state["algo"])
+    run_dir = checkpoint.parent.parent if checkpoint.is_file() else checkpoint
+    return cfg, env, algo, run_dir
+
+
+def improve(run: str | Path, cfg: ImproveConfig, log: Callable[[str], None] = print) -> dict:
+    """Run :class:`ImproveConfig`'s policy iteration over ``run``'s actors (module doc);
+    resumes from ``<run>/<out>/progress.pt``. Returns the summary written to summary.json."""
+    torch.manual_seed(cfg.seed)
+    _, env, algo, run_dir = load_run(run, cfg.copies)
+    _require_state_copy(env)
+    spec = env.spec
+    out = run_dir / cfg.out
+    out.mkdir(parents=True, exist_ok=True)
+    grids = [action_grid(d, cfg.levels) for d in spec.act_dims]
+    n_choices = [g.shape[0] + 1 for g in grids]
+    actor = lambda obs: algo.act(obs, explore=False)  # noqa: E731
+    policy = ChoicePolicy(actor, grids, cfg.decision_interval, cfg.margin)
+    generator = torch.Generator().manual_seed(cfg.seed)
+    progress_path, rows_path = out / "progress.pt", out / "rounds.csv"
+    progress: dict[str, Any] = {"config": asdict(cfg), "done_steps": [], "step": 0, "round": -1}
+    if progress_path.exists():
+        progress = torch.load(progress_path, weights_only=False)
+        if progress["config"] != asdict(cfg):
+            raise ConfigError(f"{out} holds a run with other settings; use out=...")
+        generator.set_state(progress["generator"])
+        log(f"resuming {out}: step {progress['step']}, after round {progress['round']}")
+    for saved in progress["done_steps"]:
+        policy.steps.append(_heads(spec.obs_dims, n_choices, cfg, saved))
+
+    def evaluate(tag: str) -> dict[str, Any]:
+        results = [run_episode(env, policy, 10_000 + e) for e in range(cfg.eval_episodes)]
+        returns = [sum(r.returns[k] for r in results) / len(results) for k in range(spec.n_roles)]
+        info = {"terminated": sum(r.terminated for r in results) / len(results)}
+        info |= {
+            key: sum(float(r.info[key]) for r in results) / len(results)
+            for key in results[0].info
+            if isinstance(results[0].info[key], int | float)
+        }
+        text = ", ".join(f"{n}={x:.1f}" for n, x in zip(spec.names, returns, strict=True))
+        log(f"{tag}: {text} {json.dumps(info)}")
+        return {"returns": returns, "info": info}
+
+    if progress["step"] == 0 and progress["round"] == -1 and not progress["done_steps"]:
+        base = evaluate("base (the run's greedy actors)")
+        progress["base"] = base
+        progress["rows"] = [_row(spec.names, {"step": 0, "round": -1, "labels": 0}, base)]
+        _write_rows(rows_path, progress["rows"])
+    for step in range(len(progress["done_steps"]), cfg.steps):
+        depth = len(policy.steps)
+        labeller = RolloutLabeller(env, policy, depth, cfg)
+        heads = _heads(spec.obs_dims, n_choices, cfg, progress.get("heads"))
+        policy.steps.append(heads)
+        data = progress.get("data") or {
+            "obs": [None] * spec.n_roles,
+            "gains": [None] * spec.n_roles,
+        }
+        for rnd in range(progress["round"] + 1, cfg.rounds + 1):
+            # round 0: the rollout policy drives (its states); later: the learners alone.
+            episode = run_episode(
+                env,
+                policy,
+                seed=cfg.seed * 1000 + 100 * step + rnd,
+                labeller=labeller,
+                follow_labels=rnd == 0,
+            )
+            for k in range(spec.n_roles):
+                for key, new in (("obs", episode.obs[k]), ("gains", episode.gains[k])):
+                    old = data[key][k]
+                    data[key][k] = new if old is None else torch.cat([old, new])
+            drove = ", ".join(
+                f"{n}={x:.1f}" for n, x in zip(spec.names, episode.returns, strict=True)
+            )
+            who = "the rollout labels" if rnd == 0 else "the learners"
+            log(
+                f"step {step + 1} round {rnd}, {who} drove: {drove}, "
+                f"terminated {episode.terminated:.2f}"
+            )
+            fits = [
+                fit_head(heads[k], data["obs"][k], data["gains"][k], cfg, generator)
+                for k in range(spec.n_roles)
+            ]
+            result = evaluate(f"step {step + 1} fit {rnd}")
+            row = {"step": step + 1, "round": rnd, "labels": len(data["obs"][0])}
+            row.update({f"drove_{n}": x for n, x in zip(spec.names, episode.returns, strict=True)})
+            row["drove_terminated"] = episode.terminated
+            for name, fit in zip(spec.names, fits, strict=True):
+                row.update({f"{key}_{name}": value for key, value in fit.items()})
+            progress["rows"].append(_row(spec.names, row, result))
+            _write_rows(rows_path, progress["rows"])
+            progress.update(
+                step=step,
+                round=rnd,
+                data=data,
+                heads=[h.state_dict() for h in heads],
+                last=result,
+                generator=generator.get_state(),
+            )
+            torch.save(progress, progress_path)
+        torch.save([h.state_dict() for h in heads], out / f"step_{step + 1}.pt")
+        progress["done_steps"].append([h.state_dict() for h in heads])
+        progress.update(
+            step=step + 1, round=-1, data=None, heads=None, generator=generator.get_state()
+        )
+        torch.save(progress, progress_path)
+    summary = {
+        "config": asdict(cfg),
+        "roles": spec.names,
+        "base": progress.get("base"),
+        "improved": progress.get("last"),
+    }
+    (out / "summary.json").write_text(json.dumps(summary, indent=2))
+    return summary
+
+
+def _heads(
+    obs_dims: Sequence[int], n_choices: Sequence[int], cfg: ImproveConfig, saved: Any = None
+) -> list[nn.Module]:
+    heads = [choice_head(o, c, cfg.hidden) for o, c in zip(obs_dims, n_choices, strict=True)]
+    for head, state in zip(heads, saved or [], strict=False):
+        head.load_state_dict(state)
+    return heads
+
+
+def _row(names: Sequence[str], row: dict, result: dict) -> dict:
+    row = dict(row)
+    row.update({f"return_{n}": x for n, x in zip(names, result["returns"], strict=True)})
+    row.update(result["info"])
+    return row
+
+
+def _write_rows(path: Path, rows: list[dict]) -> None:
+    """All rows so far (the base row lacks the fits' columns: left empty)."""
+    columns = list(dict.fromkeys(key for row in rows for key in row))
+    with path.open("w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=columns)
+        writer.writeheader()
+        writer.writerows(rows)
+
+
+def parse_args(argv: Sequence[str]) -> tuple[str, ImproveConfig]:
+    if not argv or argv[0].startswith("-") or "=" in argv[0]:
+        raise ConfigError(USAGE)
+    types = {f.name: f for f in fields(ImproveConfig)}
+    values: dict[str, Any] = {}
+    for arg in argv[1:]:
+        key, sep, value = arg.partition("=")
+        if not sep or key not in types:
+            raise ConfigError(f"unknown argument {arg!r}; keys: {', '.join(types)}")
+        kind = types[key].type
+        if key == "hidden":
+            values[key] = [int(v) for v in value.strip("[]").split(",") if v]
+        else:
+            cast = {"int": int, "float": float, "str": str}[str(kind)]
+            try:
+                values[key] = cast(value)
+            except ValueError:
+                raise ConfigError(f"{key} takes a {kind}, got {value!r}") from None
+    return argv[0], ImproveConfig(**values)
+
+
+def main(argv: Sequence[str] | None = None) -> None:
+    try:
+        run, cfg = parse_args(sys.argv[1:] if argv is None else list(argv))
+        improve(run, cfg, log=lambda line: print(line, flush=True))
+    except ConfigError as error:
+        raise SystemExit(f"smarl-improve: error: {error}") from None

@@ -1,0 +1,258 @@
+"""smarl-improve (rollout policy improvement distilled by DAgger, :mod:`smarl.improve`): the
+choices' gains against closed forms on a toy env, state restoring on the highway, the learner
+recovering the rollout policy, and the CLI end to end with its resume."""
+
+from __future__ import annotations
+
+import csv
+import json
+from typing import Any
+
+import pytest
+import torch
+from torch import Tensor
+
+from smarl.config import ConfigError
+from smarl.envs.base import BatchedEnv, EnvSpec, Step
+from smarl.improve import (
+    BASE,
+    ChoicePolicy,
+    ImproveConfig,
+    RolloutLabeller,
+    action_grid,
+    choice_head,
+    fit_head,
+    main,
+    parse_args,
+    pick,
+    run_episode,
+)
+
+pytestmark = pytest.mark.usefixtures("one_thread")
+
+GAMMA, K = 0.9, 3
+
+
+class ChaseEnv(BatchedEnv):
+    """Two roles, one action each. The leader earns its action a0 per step; the follower earns
+    -(a1 - a0)^2, so its best response to a leader holding +1 is +1 too. The state is the step
+    count and the last actions, observed by both."""
+
+    def __init__(self, num_envs: int, episode_length: int = 12) -> None:
+        super().__init__(num_envs)
+        self.spec = EnvSpec(
+            obs_dims=(3, 3), act_dims=(1, 1), levels=(0, 1), episode_length=episode_length
+        )
+        self.t = torch.zeros(num_envs)
+        self.last = torch.zeros(num_envs, 2)
+
+    def observe(self) -> list[Tensor]:
+        obs = torch.cat([self.t[:, None] / self.spec.episode_length, self.last], dim=1)
+        return [obs, obs.clone()]
+
+    def reset(self, seed: int | None = None) -> list[Tensor]:
+        if seed is not None:
+            self.seed(seed)
+        self.t.zero_(), self.last.zero_()
+        return self.observe()
+
+    def step(self, actions: list[Tensor]) -> Step:
+        self.check_actions(actions)
+        obs = self.observe()
+        a0, a1 = actions[0][:, 0], actions[1][:, 0]
+        reward = torch.stack([a0, -((a1 - a0) ** 2)], dim=1)
+        self.t += 1
+        self.last = torch.stack([a0, a1], dim=1)
+        truncated = self.t >= self.spec.episode_length
+        self.t[truncated] = 0
+        self.last[truncated] = 0
+        done = torch.zeros(self.num_envs, 2, dtype=torch.bool)
+        return Step(obs, self.observe(), reward, done, truncated)
+
+    def state_dict(self) -> dict[str, Any]:
+        return super().state_dict() | {"t": self.t.clone(), "last": self.last.clone()}
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        super().load_state_dict(state)
+        self.t, self.last = state["t"].clone(), state["last"].clone()
+
+
+def still(obs: list[Tensor]) -> list[Tensor]:
+    """The base actor: action 0 for every role."""
+    return [torch.zeros(o.shape[0], 1) for o in obs]
+
+
+def chase_policy(env: ChaseEnv, margin: float = 0.1) -> ChoicePolicy:
+    grids = [action_grid(1, 3), action_grid(1, 3)]  # -1, 0, +1
+    return ChoicePolicy(still, grids, interval=K, margin=margin)
+
+
+def config(**changes) -> ImproveConfig:
+    return ImproveConfig(decision_interval=K, horizon=4, gamma=GAMMA, **changes)
+
+
+def test_action_grid_lists_every_constant_action() -> None:
+    grid = action_grid(2, 3)
+    assert grid.shape == (9, 2)
+    assert grid[0].tolist() == [-1.0, -1.0] and grid[4].tolist() == [0.0, 0.0]
+    assert grid[8].tolist() == [1.0, 1.0]
+    assert len({tuple(row) for row in grid.tolist()}) == 9
+
+
+def test_pick_keeps_the_base_unless_a_choice_beats_it_by_the_margin() -> None:
+    gains = torch.tensor([[0.2, 0.4, 0.0], [0.9, 0.6, 0.0], [-1.0, -2.0, 0.0]])
+    assert pick(gains, 0.5).tolist() == [BASE, 0, BASE]
+    assert pick(gains, 0.1).tolist() == [1, 0, BASE]
+
+
+def test_gains_match_the_closed_form_role_by_role() -> None:
+    """Held K steps, then the base (0) for H steps: the leader's gain of constant c is
+    c * sum_{t<K} gamma^t; the follower's, with the leader holding +1, is
+    (1 - (c - 1)^2) * sum_{t<K} gamma^t (against its base's -(0 - 1)^2 per step)."""
+    env = ChaseEnv(2)
+    env.reset(seed=0)
+    env.step([torch.full((2, 1), 0.5), torch.zeros(2, 1)])  # a state that is not the start
+    policy = chase_policy(env)
+    labeller = RolloutLabeller(env, policy, depth=0, cfg=config())
+    snapshot = env.state_dict()
+    held = sum(GAMMA**t for t in range(K))
+    leader = labeller.gains(snapshot, role=0, above=[], stream=0)
+    expected = torch.tensor([-held, 0.0, held, 0.0]).expand(2, 4)
+    torch.testing.assert_close(leader, expected)
+    plus_one = torch.full((2,), 2)  # the leader's decision: grid index 2 = +1
+    follower = labeller.gains(snapshot, role=1, above=[plus_one], stream=0)
+    expected = torch.tensor([1 - 4.0, 1 - 1.0, 1.0, 0.0]) * held
+    torch.testing.assert_close(follower, expected.expand(2, 4))
+    # ...and with the leader on its base (0), the follower's best is its base: no gain.
+    follower_alone = labeller.gains(snapshot, role=1, above=[], stream=0)
+    assert pick(follower_alone, 0.1).tolist() == [BASE, BASE]
+    # the env is left where it was
+    assert torch.equal(env.t, snapshot["t"]) and torch.equal(env.last, snapshot["last"])
+
+
+def test_branches_replay_the_highway_exactly(compose) -> None:
+    """A branch from a copied highway state, holding a constant action and then the base,
+    returns what stepping the env by hand from the same state and stream returns."""
+    from smarl.runner import make_env
+
+    env = make_env(compose(["env=highway_easy"]), 4)
+    env.reset(seed=3)
+    for _ in range(20):
+        env.step([torch.ones(4, 2) * torch.tensor([1.0, 0.1])] * env.spec.n_roles)
+    snapshot = env.state_dict()
+    grids = [action_grid(2, 3)] * env.spec.n_roles
+    policy = ChoicePolicy(still_2d, grids, interval=K, margin=0.5)
+    cfg = config()
+    labeller = RolloutLabeller(env, policy, depth=0, cfg=cfg)
+    brake = torch.full((4,), 1)  # grid index 1: (-1, 0)
+    got = labeller.branch_return(snapshot, [brake, torch.full((4,), BASE)], 0, stream=5)
+    env.load_state_dict(snapshot)
+    env.generator.manual_seed(cfg.branch_stream + 5)
+    ret, alive = torch.zeros(4), torch.ones(4, dtype=torch.bool)
+    for t in range(K + cfg.horizon):
+        lead = torch.tensor([-1.0, 0.0]).expand(4, 2) if t < K else torch.zeros(4, 2)
+        step = env.step([lead.clone(), torch.zeros(4, 2)])
+        ret += alive * GAMMA**t * step.reward[:, 0]
+        alive &= ~step.done
+    torch.testing.assert_close(got, ret)
+    assert (got < 0).all()  # braking costs speed, and so reward
+    assert not torch.equal(got, labeller.branch_return(snapshot, [BASE_4, BASE_4], 0, stream=5))
+
+
+BASE_4 = torch.full((4,), BASE)
+
+
+def still_2d(obs: list[Tensor]) -> list[Tensor]:
+    return [torch.zeros(o.shape[0], 2) for o in obs]
+
+
+def test_dagger_recovers_the_rollout_policy_on_its_own_states() -> None:
+    """Fitted on round 0's labels, the learners hold +1 (leader) and match it (follower): the
+    returns become the episode length and 0, where the base earns 0 and -0."""
+    env = ChaseEnv(8)
+    policy = chase_policy(env)
+    cfg = config(fit_steps=300, batch_size=64, hidden=[32])
+    labeller = RolloutLabeller(env, policy, depth=0, cfg=cfg)
+    base = run_episode(env, policy, seed=1)
+    assert base.returns == [0.0, 0.0]
+    rollout = run_episode(env, policy, seed=1, labeller=labeller, follow_labels=True)
+    assert rollout.returns == pytest.approx([12.0, 0.0])
+    assert len(rollout.obs[0]) == 8 * (12 // K)  # every copy, every decision
+    heads = [choice_head(3, 4, cfg.hidden) for _ in range(2)]
+    generator = torch.Generator().manual_seed(0)
+    fits = [
+        fit_head(h, rollout.obs[k], rollout.gains[k], cfg, generator) for k, h in enumerate(heads)
+    ]
+    assert all(f["agreement"] == 1.0 and f["regret"] == 0.0 for f in fits)
+    policy.steps.append(heads)
+    learned = run_episode(env, policy, seed=2)
+    assert learned.returns == pytest.approx([12.0, 0.0], abs=1e-6)
+
+
+def test_an_env_that_cannot_copy_its_state_is_refused(compose) -> None:
+    from smarl.runner import make_env
+
+    env = make_env(compose(["env=market"]), 2)
+    grids = [action_grid(d, 3) for d in env.spec.act_dims]
+    policy = ChoicePolicy(still, grids, interval=K, margin=0.5)
+    with pytest.raises(ConfigError, match="cannot copy and restore its state"):
+        RolloutLabeller(env, policy, depth=0, cfg=config())
+
+
+def test_bad_arguments_fail_in_one_line(capsys) -> None:
+    with pytest.raises(ConfigError, match="unknown argument 'colour=red'; keys: steps"):
+        parse_args(["run", "colour=red"])
+    with pytest.raises(ConfigError, match="rounds takes a int"):
+        parse_args(["run", "rounds=many"])
+    with pytest.raises(ConfigError, match="levels must be >= 2"):
+        parse_args(["run", "levels=1"])
+    with pytest.raises(SystemExit, match="smarl-improve: error: usage"):
+        main([])
+    run, cfg = parse_args(["some/run", "hidden=[64,64]", "margin=0.25"])
+    assert run == "some/run" and cfg.hidden == [64, 64] and cfg.margin == 0.25
+
+
+def test_cli_improves_a_trained_run_and_resumes(compose, tmp_path, monkeypatch) -> None:
+    """End to end on a tiny highway run: the folder and its rows; a run stopped in round 1
+    resumes to the same rows as one never stopped; other settings in the folder are refused."""
+    import smarl.improve
+    from smarl.runner import Runner
+
+    from test_highway_training import FAST
+
+    run_dir = tmp_path / "run"
+    Runner(compose(["algo=maddpg", *FAST, "env.episode_length=32"]), run_dir).train()
+    args = [str(run_dir), "copies=4", "horizon=2", "decision_interval=16", "levels=2"]
+    args += ["fit_steps=5", "batch_size=8", "hidden=[8]", "eval_episodes=1"]
+    main([*args, "rounds=1", "steps=2", "out=whole"])
+    whole = list(csv.DictReader((run_dir / "whole" / "rounds.csv").open()))
+    assert [(r["step"], r["round"]) for r in whole] == [
+        ("0", "-1"),
+        ("1", "0"),
+        ("1", "1"),
+        ("2", "0"),
+        ("2", "1"),
+    ]
+    assert int(whole[-1]["labels"]) > int(whole[-2]["labels"]) > 0
+    assert {"return_leader", "return_follower_1", "crash_rate", "regret_leader"} <= set(whole[-1])
+    summary = json.loads((run_dir / "whole" / "summary.json").read_text())
+    assert summary["roles"] == ["leader", "follower_1"]
+    assert (run_dir / "whole" / "step_2.pt").exists()
+
+    fits = {"n": 0}
+    real_fit = smarl.improve.fit_head
+
+    def stop_in_step_2(*a, **kw):  # two roles: fits 5 and 6 are step 2's round 0
+        fits["n"] += 1
+        if fits["n"] == 5:
+            raise KeyboardInterrupt
+        return real_fit(*a, **kw)
+
+    monkeypatch.setattr(smarl.improve, "fit_head", stop_in_step_2)
+    with pytest.raises(KeyboardInterrupt):
+        main([*args, "rounds=1", "steps=2", "out=stopped"])
+    monkeypatch.setattr(smarl.improve, "fit_head", real_fit)
+    main([*args, "rounds=1", "steps=2", "out=stopped"])
+    assert list(csv.DictReader((run_dir / "stopped" / "rounds.csv").open())) == whole
+    with pytest.raises(SystemExit, match="holds a run with other settings"):
+        main([*args, "rounds=2", "steps=2", "out=stopped"])
