@@ -76,10 +76,17 @@ class ChaseEnv(BatchedEnv):
         super().load_state_dict(state)
         self.t, self.last = state["t"].clone(), state["last"].clone()
 
+    def tile_state(self, state: dict[str, Any], tiles: int) -> dict[str, Any]:
+        return state | {"t": state["t"].repeat(tiles), "last": state["last"].repeat(tiles, 1)}
+
 
 def still(obs: list[Tensor]) -> list[Tensor]:
     """The base actor: action 0 for every role."""
     return [torch.zeros(o.shape[0], 1) for o in obs]
+
+
+def still_2d(obs: list[Tensor]) -> list[Tensor]:
+    return [torch.zeros(o.shape[0], 2) for o in obs]
 
 
 def chase_policy(env: ChaseEnv, margin: float = 0.1) -> ChoicePolicy:
@@ -88,7 +95,7 @@ def chase_policy(env: ChaseEnv, margin: float = 0.1) -> ChoicePolicy:
 
 
 def config(**changes) -> ImproveConfig:
-    return ImproveConfig(decision_interval=K, horizon=4, gamma=GAMMA, **changes)
+    return ImproveConfig(**({"decision_interval": K, "horizon": 4, "gamma": GAMMA} | changes))
 
 
 def test_action_grid_lists_every_constant_action() -> None:
@@ -113,7 +120,7 @@ def test_gains_match_the_closed_form_role_by_role() -> None:
     env.reset(seed=0)
     env.step([torch.full((2, 1), 0.5), torch.zeros(2, 1)])  # a state that is not the start
     policy = chase_policy(env)
-    labeller = RolloutLabeller(env, policy, depth=0, cfg=config())
+    labeller = RolloutLabeller(env, ChaseEnv, policy, depth=0, cfg=config())
     snapshot = env.state_dict()
     held = sum(GAMMA**t for t in range(K))
     leader = labeller.gains(snapshot, role=0, above=[], stream=0)
@@ -126,44 +133,49 @@ def test_gains_match_the_closed_form_role_by_role() -> None:
     # ...and with the leader on its base (0), the follower's best is its base: no gain.
     follower_alone = labeller.gains(snapshot, role=1, above=[], stream=0)
     assert pick(follower_alone, 0.1).tolist() == [BASE, BASE]
-    # the env is left where it was
+    # the branches run in their own env: this one is left where it was
     assert torch.equal(env.t, snapshot["t"]) and torch.equal(env.last, snapshot["last"])
 
 
 def test_branches_replay_the_highway_exactly(compose) -> None:
-    """A branch from a copied highway state, holding a constant action and then the base,
-    returns what stepping the env by hand from the same state and stream returns."""
+    """The tiled branches (all choices side by side, common random numbers) return, per choice,
+    what stepping an env of the same copies by hand from the same state and stream returns."""
     from smarl.runner import make_env
 
-    env = make_env(compose(["env=highway_easy"]), 4)
+    cfg_env = compose(["env=highway_easy"])
+    env = make_env(cfg_env, 4)
     env.reset(seed=3)
     for _ in range(20):
         env.step([torch.ones(4, 2) * torch.tensor([1.0, 0.1])] * env.spec.n_roles)
     snapshot = env.state_dict()
     grids = [action_grid(2, 3)] * env.spec.n_roles
     policy = ChoicePolicy(still_2d, grids, interval=K, margin=0.5)
-    cfg = config()
-    labeller = RolloutLabeller(env, policy, depth=0, cfg=cfg)
-    brake = torch.full((4,), 1)  # grid index 1: (-1, 0)
-    got = labeller.branch_return(snapshot, [brake, torch.full((4,), BASE)], 0, stream=5)
-    env.load_state_dict(snapshot)
-    env.generator.manual_seed(cfg.branch_stream + 5)
-    ret, alive = torch.zeros(4), torch.ones(4, dtype=torch.bool)
-    for t in range(K + cfg.horizon):
-        lead = torch.tensor([-1.0, 0.0]).expand(4, 2) if t < K else torch.zeros(4, 2)
-        step = env.step([lead.clone(), torch.zeros(4, 2)])
-        ret += alive * GAMMA**t * step.reward[:, 0]
-        alive &= ~step.done
-    torch.testing.assert_close(got, ret)
-    assert (got < 0).all()  # braking costs speed, and so reward
-    assert not torch.equal(got, labeller.branch_return(snapshot, [BASE_4, BASE_4], 0, stream=5))
+    cfg = config(horizon=60)  # long enough for obstacles to spawn from the branch stream
+    labeller = RolloutLabeller(env, lambda n: make_env(cfg_env, n), policy, depth=0, cfg=cfg)
+    gains = labeller.gains(snapshot, role=0, above=[], stream=5)
+    assert gains.shape == (4, 10) and torch.equal(gains[:, -1], torch.zeros(4))
 
+    seeded = torch.Generator().manual_seed(cfg.branch_stream + 5).get_state()
+    drew = []
 
-BASE_4 = torch.full((4,), BASE)
+    def by_hand(lead_action: list[float]) -> Tensor:
+        env.load_state_dict(snapshot)
+        env.generator.manual_seed(cfg.branch_stream + 5)
+        ret, alive = torch.zeros(4), torch.ones(4, dtype=torch.bool)
+        for t in range(K + cfg.horizon):
+            lead = torch.tensor(lead_action if t < K else [0.0, 0.0]).expand(4, 2)
+            step = env.step([lead.clone(), torch.zeros(4, 2)])
+            ret += alive * GAMMA**t * step.reward[:, 0]
+            alive &= ~step.done
+        drew.append(not torch.equal(env.generator.get_state(), seeded))
+        return ret
 
-
-def still_2d(obs: list[Tensor]) -> list[Tensor]:
-    return [torch.zeros(o.shape[0], 2) for o in obs]
+    base = by_hand([0.0, 0.0])
+    for index, action in ((1, [-1.0, 0.0]), (8, [1.0, 1.0]), (3, [0.0, -1.0])):
+        torch.testing.assert_close(gains[:, index], by_hand(action) - base)
+    assert (gains[:, :-1].std(dim=1) > 0.1).all()  # the choices do differ
+    assert all(drew), "obstacles should spawn from the stream, or the tiles' draws go untested"
+    assert labeller.branch_env(10).num_envs == 40
 
 
 def test_dagger_recovers_the_rollout_policy_on_its_own_states() -> None:
@@ -172,7 +184,7 @@ def test_dagger_recovers_the_rollout_policy_on_its_own_states() -> None:
     env = ChaseEnv(8)
     policy = chase_policy(env)
     cfg = config(fit_steps=300, batch_size=64, hidden=[32])
-    labeller = RolloutLabeller(env, policy, depth=0, cfg=cfg)
+    labeller = RolloutLabeller(env, ChaseEnv, policy, depth=0, cfg=cfg)
     base = run_episode(env, policy, seed=1)
     assert base.returns == [0.0, 0.0]
     rollout = run_episode(env, policy, seed=1, labeller=labeller, follow_labels=True)
@@ -196,7 +208,7 @@ def test_an_env_that_cannot_copy_its_state_is_refused(compose) -> None:
     grids = [action_grid(d, 3) for d in env.spec.act_dims]
     policy = ChoicePolicy(still, grids, interval=K, margin=0.5)
     with pytest.raises(ConfigError, match="cannot copy and restore its state"):
-        RolloutLabeller(env, policy, depth=0, cfg=config())
+        RolloutLabeller(env, lambda n: make_env(compose(["env=market"]), n), policy, 0, config())
 
 
 def test_bad_arguments_fail_in_one_line(capsys) -> None:
@@ -215,10 +227,10 @@ def test_bad_arguments_fail_in_one_line(capsys) -> None:
 def test_cli_improves_a_trained_run_and_resumes(compose, tmp_path, monkeypatch) -> None:
     """End to end on a tiny highway run: the folder and its rows; a run stopped in round 1
     resumes to the same rows as one never stopped; other settings in the folder are refused."""
+    from test_highway_training import FAST
+
     import smarl.improve
     from smarl.runner import Runner
-
-    from test_highway_training import FAST
 
     run_dir = tmp_path / "run"
     Runner(compose(["algo=maddpg", *FAST, "env.episode_length=32"]), run_dir).train()
@@ -234,7 +246,8 @@ def test_cli_improves_a_trained_run_and_resumes(compose, tmp_path, monkeypatch) 
         ("2", "1"),
     ]
     assert int(whole[-1]["labels"]) > int(whole[-2]["labels"]) > 0
-    assert {"return_leader", "return_follower_1", "crash_rate", "regret_leader"} <= set(whole[-1])
+    columns = {"return_leader", "return_follower_1", "crash_rate", "regret_leader"}
+    assert columns | {"drove_crash_rate"} <= set(whole[-1])
     summary = json.loads((run_dir / "whole" / "summary.json").read_text())
     assert summary["roles"] == ["leader", "follower_1"]
     assert (run_dir / "whole" / "step_2.pt").exists()

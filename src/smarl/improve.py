@@ -158,28 +158,51 @@ class ChoicePolicy:
 
 
 def _require_state_copy(env: BatchedEnv) -> None:
-    if not callable(getattr(env, "observe", None)) or type(env).state_dict is BatchedEnv.state_dict:
+    copies = type(env).state_dict is not BatchedEnv.state_dict
+    tiles = type(env).tile_state is not BatchedEnv.tile_state
+    if not (copies and tiles and callable(getattr(env, "observe", None))):
         raise ConfigError(
-            f"{type(env).__name__} cannot copy and restore its state and observe "
-            "it again (state_dict / load_state_dict / observe()); the highway envs can"
+            f"{type(env).__name__} cannot copy and restore its state, tile it and observe it "
+            "again (state_dict / load_state_dict / tile_state / observe()); the highway envs can"
         )
 
 
 class RolloutLabeller:
-    """The gains of every choice per role at a decision state (module doc, point 2)."""
+    """The gains of every choice per role at a decision state (module doc, point 2).
 
-    def __init__(self, env: BatchedEnv, policy: ChoicePolicy, depth: int, cfg: ImproveConfig):
+    All C choices of a role run side by side in one branch env of C x B copies (tile c holds
+    choice c, the last tile the base), from ``env``'s state tiled, with common random numbers
+    across the tiles (``random_tiles``): one batched rollout instead of C."""
+
+    def __init__(
+        self,
+        env: BatchedEnv,
+        make_env: Callable[[int], BatchedEnv],
+        policy: ChoicePolicy,
+        depth: int,
+        cfg: ImproveConfig,
+    ) -> None:
         _require_state_copy(env)
-        self.env, self.policy, self.depth, self.cfg = env, policy, depth, cfg
+        self.env, self.make_env, self.policy, self.depth, self.cfg = (
+            env,
+            make_env,
+            policy,
+            depth,
+            cfg,
+        )
+        self._branch_envs: dict[int, BatchedEnv] = {}
 
-    def branch_return(
-        self, snapshot: dict[str, Any], held: list[Tensor], role: int, stream: int
-    ) -> Tensor:
-        """``[B]``: role ``role``'s discounted return over K + H steps from ``snapshot`` with
-        ``held[j]`` (decisions) held for K steps, then every role on the base."""
-        env, cfg = self.env, self.cfg
-        env.load_state_dict(snapshot)
-        env.generator.manual_seed(cfg.branch_stream + stream)
+    def branch_env(self, tiles: int) -> BatchedEnv:
+        if tiles not in self._branch_envs:
+            env = self.make_env(tiles * self.env.num_envs)
+            env.random_tiles = tiles
+            self._branch_envs[tiles] = env
+        return self._branch_envs[tiles]
+
+    def rollout(self, env: BatchedEnv, held: list[Tensor], role: int) -> Tensor:
+        """``[copies]``: role ``role``'s discounted return over K + H steps of ``env`` from its
+        current state, ``held`` (decisions per role) held for K steps, then the base."""
+        cfg = self.cfg
         obs = env.observe()
         ret = torch.zeros(env.num_envs)
         alive = torch.ones(env.num_envs, dtype=torch.bool)
@@ -197,27 +220,26 @@ class RolloutLabeller:
     def gains(
         self, snapshot: dict[str, Any], role: int, above: list[Tensor], stream: int
     ) -> Tensor:
-        """``[B, C]``: role ``role``'s gain of each choice (the base last, 0), the roles above it
-        holding ``above``; the env is left at ``snapshot``'s state."""
-        env = self.env
-        env.load_state_dict(snapshot)
-        base = self.policy.decide(env.observe(), self.depth)
-        held = list(above) + base[len(above) :]
-        reference = self.branch_return(snapshot, held, role, stream)
-        n_constant = self.policy.grids[role].shape[0]
-        columns = []
-        for c in range(n_constant):
-            held[role] = torch.full_like(base[role], c)
-            columns.append(self.branch_return(snapshot, held, role, stream) - reference)
-        env.load_state_dict(snapshot)
-        return torch.stack(columns + [torch.zeros_like(reference)], dim=1)
+        """``[B, C]``: role ``role``'s gain of each choice over the base (the last column, 0)
+        from ``snapshot`` (a state of ``env``), the roles above it holding ``above``; the
+        branches' random stream is seeded ``branch_stream + stream``."""
+        n_copies, n_choices = self.env.num_envs, self.policy.grids[role].shape[0] + 1
+        branches = self.branch_env(n_choices)
+        branches.load_state_dict(self.env.tile_state(snapshot, n_choices))
+        branches.generator.manual_seed(self.cfg.branch_stream + stream)
+        base = self.policy.decide(branches.observe(), self.depth)
+        held = [d.repeat(n_choices) for d in above] + base[len(above) :]
+        tile = torch.arange(n_choices).repeat_interleave(n_copies)
+        held[role] = torch.where(tile < n_choices - 1, tile, base[role])
+        returns = self.rollout(branches, held, role).view(n_choices, n_copies).T
+        return returns - returns[:, -1:]
 
 
 @dataclass
 class EpisodeResult:
     returns: list[float]  # mean undiscounted return per role
     terminated: float  # share of copies whose episode ended before its time limit (a crash)
-    info: dict[str, Any]  # the env's evaluation info (crash rate, speed), unlabelled episodes
+    info: dict[str, Any]  # the env's evaluation info (crash rate, speed on the highway)
     obs: list[Tensor] = field(default_factory=list)  # per role: the labelled decision states
     gains: list[Tensor] = field(default_factory=list)  # per role: their gains [N, C]
 
@@ -251,7 +273,6 @@ def run_episode(
                 data_gains[k].append(gains[alive])
                 chosen.append(pick(gains, policy.margin) if follow_labels else decisions[k])
             decisions = chosen
-            env.load_state_dict(snapshot)
         for _ in range(k_steps):
             step = env.step(policy.act(obs, decisions))
             returns += step.reward * alive[:, None]
@@ -260,8 +281,7 @@ def run_episode(
             obs = step.obs
         if not alive.any():
             break
-    # the branches step the env too, so its own episode statistics hold only without labels
-    info = env.evaluation_info() if labeller is None else {}
+    info = env.evaluation_info()
     result = EpisodeResult(
         [float(x) for x in returns.mean(0)], float(terminated.float().mean()), info
     )
@@ -316,7 +336,9 @@ def improve(run: str | Path, cfg: ImproveConfig, log: Callable[[str], None] = pr
     """Run :class:`ImproveConfig`'s policy iteration over ``run``'s actors (module doc);
     resumes from ``<run>/<out>/progress.pt``. Returns the summary written to summary.json."""
     torch.manual_seed(cfg.seed)
-    _, env, algo, run_dir = load_run(run, cfg.copies)
+    from smarl.runner import make_env
+
+    run_cfg, env, algo, run_dir = load_run(run, cfg.copies)
     _require_state_copy(env)
     spec = env.spec
     out = run_dir / cfg.out
@@ -357,7 +379,7 @@ def improve(run: str | Path, cfg: ImproveConfig, log: Callable[[str], None] = pr
         _write_rows(rows_path, progress["rows"])
     for step in range(len(progress["done_steps"]), cfg.steps):
         depth = len(policy.steps)
-        labeller = RolloutLabeller(env, policy, depth, cfg)
+        labeller = RolloutLabeller(env, lambda n: make_env(run_cfg, n), policy, depth, cfg)
         heads = _heads(spec.obs_dims, n_choices, cfg, progress.get("heads"))
         policy.steps.append(heads)
         data = progress.get("data") or {
@@ -393,6 +415,7 @@ def improve(run: str | Path, cfg: ImproveConfig, log: Callable[[str], None] = pr
             row = {"step": step + 1, "round": rnd, "labels": len(data["obs"][0])}
             row.update({f"drove_{n}": x for n, x in zip(spec.names, episode.returns, strict=True)})
             row["drove_terminated"] = episode.terminated
+            row.update({f"drove_{key}": value for key, value in episode.info.items()})
             for name, fit in zip(spec.names, fits, strict=True):
                 row.update({f"{key}_{name}": value for key, value in fit.items()})
             progress["rows"].append(_row(spec.names, row, result))

@@ -175,3 +175,16 @@ class BatchedEnv(ABC):
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         self.generator.set_state(state["generator"])
+
+    # Branch rollouts (smarl.improve) run several continuations of one state side by side: an
+    # env of tiles x B copies, tile-major (copy c * B + b is copy b's c-th continuation).
+    random_tiles: int = 1
+    """With ``random_tiles = C`` every random draw is made for ``num_envs // C`` copies and
+    repeated C times, so the C tiles see the same random numbers (common random numbers), and
+    each tile the numbers an env of ``num_envs // C`` copies would draw. Envs that support it
+    implement :meth:`tile_state`."""
+
+    def tile_state(self, state: dict[str, Any], tiles: int) -> dict[str, Any]:
+        """``state`` (a :meth:`state_dict` of B copies) repeated ``tiles`` times, tile-major,
+        for an env of ``tiles * B`` copies with ``random_tiles = tiles``."""
+        raise NotImplementedError(f"{type(self).__name__} cannot tile its state")

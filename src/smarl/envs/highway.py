@@ -78,6 +78,7 @@ for obstacles 60-100 m away, which his clip hides and ours shows.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field, fields
 from typing import Any
 
@@ -389,14 +390,26 @@ class HighwayEnv(BatchedEnv):
         return int(self.model.dropped)
 
     # ----------------------------------------------------------------------------- spawning
+    def _tiled(self, draw: Callable[..., Tensor], rows: int, *args: Any) -> Tensor:
+        """``draw(*args, (rows, B / tiles))`` repeated across the tiles (``random_tiles``)."""
+        size = (rows, self.num_envs // self.random_tiles)
+        u = draw(*args, size, generator=self.generator, device=self.device)
+        return u if self.random_tiles == 1 else u.repeat(1, self.random_tiles)
+
+    def _rand(self, rows: int) -> Tensor:
+        """``[rows, B]`` uniform in [0, 1)."""
+        return self._tiled(torch.rand, rows)
+
     def _uniform(self, rows: int, low: float, high: float) -> Tensor:
-        u = torch.rand(rows, self.num_envs, generator=self.generator, device=self.device)
-        return u.mul_(high - low).add_(low)
+        return self._rand(rows).mul_(high - low).add_(low)
 
     def _random_permutation(self, size: int) -> Tensor:
         """A uniformly random permutation of ``0..size-1`` per copy, ``[size, B]``."""
-        noise = torch.rand(size, self.num_envs, generator=self.generator, device=self.device)
-        return descending_ranks(noise)
+        return descending_ranks(self._rand(size))
+
+    def _random_lanes(self, rows: int) -> Tensor:
+        """``[rows, B]`` uniformly random lane indices."""
+        return self._tiled(torch.randint, rows, self.cfg.n_lanes)
 
     def _lane_centre(self, lane: Tensor) -> Tensor:
         return (lane.to(torch.float32) + 0.5) * self.cfg.lane_width
@@ -621,6 +634,13 @@ class HighwayEnv(BatchedEnv):
     def load_state_dict(self, state: dict[str, Any]) -> None:
         super().load_state_dict(state)
         self.set_state(**state["highway"])
+
+    def tile_state(self, state: dict[str, Any], tiles: int) -> dict[str, Any]:
+        highway = {
+            name: value.repeat(tiles, *([1] * (value.dim() - 1)))
+            for name, value in state["highway"].items()
+        }
+        return {"generator": state["generator"], "highway": highway}
 
     # ------------------------------------------------------------------------------- render
     def render(self, index: int = 0) -> np.ndarray:

@@ -156,9 +156,7 @@ class BicycleModel(MotionModel):
         ``lanes`` (random where None)."""
         env, cfg, s, n = self.env, self.cfg, self.env._sim, self.env.n_obstacles
         if lanes is None:
-            lanes = torch.randint(
-                cfg.n_lanes, (n, env.num_envs), generator=env.generator, device=env.device
-            )
+            lanes = env._random_lanes(n)
         leader_x = s.x[: env.n_agents].amax(dim=0)
         y = env._lane_centre(lanes)
         if cfg.obstacle_offset > 0:
