@@ -139,7 +139,9 @@ def test_gains_match_the_closed_form_role_by_role() -> None:
 
 def test_branches_replay_the_highway_exactly(compose) -> None:
     """The tiled branches (all choices side by side, common random numbers) return, per choice,
-    what stepping an env of the same copies by hand from the same state and stream returns."""
+    what stepping an env of the same copies by hand from the same state and stream returns.
+    (Exact here, obstacles spawning included, because the env draws at the same steps in every
+    tile and by hand; in general a tile draws whenever any tile spawns.)"""
     from smarl.runner import make_env
 
     cfg_env = compose(["env=highway_easy"])

@@ -180,9 +180,10 @@ class BatchedEnv(ABC):
     # env of tiles x B copies, tile-major (copy c * B + b is copy b's c-th continuation).
     random_tiles: int = 1
     """With ``random_tiles = C`` every random draw is made for ``num_envs // C`` copies and
-    repeated C times, so the C tiles see the same random numbers (common random numbers), and
-    each tile the numbers an env of ``num_envs // C`` copies would draw. Envs that support it
-    implement :meth:`tile_state`."""
+    repeated C times, so at every draw the C continuations of a copy receive the same numbers
+    (common random numbers). An env draws when any copy needs to (a spawn), so a tile's
+    numbers equal those of an env of ``num_envs // C`` copies only while both draw at the same
+    steps. Envs that support it implement :meth:`tile_state`."""
 
     def tile_state(self, state: dict[str, Any], tiles: int) -> dict[str, Any]:
         """``state`` (a :meth:`state_dict` of B copies) repeated ``tiles`` times, tile-major,
