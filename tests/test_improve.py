@@ -38,8 +38,9 @@ class ChaseEnv(BatchedEnv):
     -(a1 - a0)^2, so its best response to a leader holding +1 is +1 too. The state is the step
     count and the last actions, observed by both."""
 
-    def __init__(self, num_envs: int, episode_length: int = 12) -> None:
+    def __init__(self, num_envs: int, episode_length: int = 12, leader_crash: bool = False):
         super().__init__(num_envs)
+        self.leader_crash = leader_crash  # a leader action of -1 crashes the leader
         self.spec = EnvSpec(
             obs_dims=(3, 3), act_dims=(1, 1), levels=(0, 1), episode_length=episode_length
         )
@@ -67,7 +68,10 @@ class ChaseEnv(BatchedEnv):
         self.t[truncated] = 0
         self.last[truncated] = 0
         done = torch.zeros(self.num_envs, 2, dtype=torch.bool)
-        return Step(obs, self.observe(), reward, done, truncated)
+        if self.leader_crash:  # the leader alone terminates; the episode ends for both
+            done[:, 0] = a0 <= -1.0
+            self.t[done[:, 0]], self.last[done[:, 0]] = 0, 0
+        return Step(obs, self.observe(), reward, done, truncated & ~done[:, 0])
 
     def state_dict(self) -> dict[str, Any]:
         return super().state_dict() | {"t": self.t.clone(), "last": self.last.clone()}
@@ -137,6 +141,34 @@ def test_gains_match_the_closed_form_role_by_role() -> None:
     assert torch.equal(env.t, snapshot["t"]) and torch.equal(env.last, snapshot["last"])
 
 
+def test_a_window_cut_short_by_another_roles_crash_is_completed() -> None:
+    """The leader holding -1 crashes at the first step and ends the episode: its own window
+    ends there (-1), the follower's is completed at its last reward. Its base (0) earns
+    -(0 + 1)^2 = -1 a step, so its window is worth -sum_{t<K+H} gamma^t, not -1: ending the
+    episode early is no gain. Near the time limit the same completion applies."""
+    env = ChaseEnv(2, leader_crash=True)
+    env.reset(seed=0)
+    cfg = config()
+    make = lambda n: ChaseEnv(n, leader_crash=True)  # noqa: E731
+    labeller = RolloutLabeller(env, make, chase_policy(env), depth=0, cfg=cfg)
+    window = sum(GAMMA**t for t in range(K + cfg.horizon))
+    minus_one = torch.zeros(2, dtype=torch.long)  # grid index 0: -1
+    branches = labeller.branch_env(1)
+    branches.load_state_dict(env.tile_state(env.state_dict(), 1))
+    follower = labeller.rollout(branches, [minus_one, torch.full((2,), BASE)], role=1)
+    torch.testing.assert_close(follower, torch.full((2,), -window))
+    branches.load_state_dict(env.tile_state(env.state_dict(), 1))
+    leader = labeller.rollout(branches, [minus_one, torch.full((2,), BASE)], role=0)
+    torch.testing.assert_close(leader, torch.full((2,), -1.0))
+    # 2 steps before the time limit (12): the leader holding +1 earns 1, 1, then the window
+    # is completed at 1: the rest of it counts as if the episode went on
+    env.t[:] = 10
+    plus_one = torch.full((2,), 2)
+    branches.load_state_dict(env.tile_state(env.state_dict(), 1))
+    leader = labeller.rollout(branches, [plus_one, torch.full((2,), BASE)], role=0)
+    torch.testing.assert_close(leader, torch.full((2,), window))
+
+
 def test_branches_replay_the_highway_exactly(compose) -> None:
     """The tiled branches (all choices side by side, common random numbers) return, per choice,
     what stepping an env of the same copies by hand from the same state and stream returns.
@@ -168,6 +200,8 @@ def test_branches_replay_the_highway_exactly(compose) -> None:
             lead = torch.tensor(lead_action if t < K else [0.0, 0.0]).expand(4, 2)
             step = env.step([lead.clone(), torch.zeros(4, 2)])
             ret += alive * GAMMA**t * step.reward[:, 0]
+            cut = alive & step.done & ~step.terminated[:, 0]  # the other car crashed
+            ret += cut * sum(GAMMA**u for u in range(t + 1, K + cfg.horizon)) * step.reward[:, 0]
             alive &= ~step.done
         drew.append(not torch.equal(env.generator.get_state(), seeded))
         return ret

@@ -19,7 +19,9 @@ real return, for any algorithm's run on an env whose state can be copied and res
    held K steps and then every role follows the base for ``horizon`` steps, from the same copy
    and the same branch random stream. Roles above k hold the choices they made at this
    decision, roles below it follow the base. Role k's gain of a choice is its discounted
-   return minus that of the base branch (the base's gain is 0).
+   return over that window minus that of the base branch (the base's gain is 0); a window
+   that the episode's end cuts short (another role's crash, the time limit) is completed at
+   the role's last reward, as the learners bootstrap there (:meth:`RolloutLabeller.rollout`).
 3. **The learner** per role: an MLP of the role's observation that regresses all C gains
    (clipped to +-``gain_clip``; cost-sensitive, so a crashing choice weighs more than a
    near-tie) and picks the best choice where it beats the base by ``margin``, else the base.
@@ -200,18 +202,31 @@ class RolloutLabeller:
         return self._branch_envs[tiles]
 
     def rollout(self, env: BatchedEnv, held: list[Tensor], role: int) -> Tensor:
-        """``[copies]``: role ``role``'s discounted return over K + H steps of ``env`` from its
-        current state, ``held`` (decisions per role) held for K steps, then the base."""
-        cfg = self.cfg
+        """``[copies]``: role ``role``'s discounted return over the window of K + H steps of
+        ``env`` from its current state, ``held`` (decisions per role) held for K steps, then
+        the base.
+
+        The window ends early only at the role's own termination (a crash: no future). Where
+        the episode ends otherwise (another role's crash, the time limit) the rest of the window
+        is completed at the role's last reward, as the learners bootstrap there: cutting the
+        episode short must not pay (every reward <= 0 on the highway, so a follower whose
+        leader crashes would otherwise gain by the crash)."""
+        cfg, gamma = self.cfg, self.cfg.gamma
+        window = cfg.decision_interval + cfg.horizon
         obs = env.observe()
         ret = torch.zeros(env.num_envs)
         alive = torch.ones(env.num_envs, dtype=torch.bool)
         decisions = held
-        for t in range(cfg.decision_interval + cfg.horizon):
+        for t in range(window):
             if t >= cfg.decision_interval and t % cfg.decision_interval == 0:
                 decisions = self.policy.decide(obs, self.depth)
             step = env.step(self.policy.act(obs, decisions))
-            ret += alive * cfg.gamma**t * step.reward[:, role]
+            reward = step.reward[:, role]
+            ret += alive * gamma**t * reward
+            cut = alive & step.done & ~step.terminated_per_role()[:, role]
+            if cut.any():  # sum_{u=t+1}^{window-1} gamma^u, the rest of the window
+                rest = sum(gamma**u for u in range(t + 1, window))
+                ret += cut * rest * reward
             alive &= ~step.done
             obs = step.obs
         return ret
