@@ -22,6 +22,7 @@ from smarl.improve import (
     action_grid,
     choice_head,
     fit_head,
+    follow_vehicles,
     main,
     parse_args,
     pick,
@@ -169,6 +170,37 @@ def test_a_window_cut_short_by_another_roles_crash_is_completed() -> None:
     torch.testing.assert_close(leader, torch.full((2,), window))
 
 
+class SwapEnv(ChaseEnv):
+    """ChaseEnv's state, but each vehicle earns its own action and the two swap roles at every
+    step (an overtake per step): ``next_role`` is (1, 0)."""
+
+    def step(self, actions: list[Tensor]) -> Step:
+        step = super().step(actions)
+        step.reward = torch.cat([actions[0], actions[1]], dim=1)
+        step.next_role = torch.tensor([[1, 0]]).expand(self.num_envs, 2)
+        return step
+
+
+def test_follow_vehicles_moves_each_decision_with_its_vehicle() -> None:
+    a, b = torch.tensor([1, 2]), torch.tensor([3, BASE])
+    swapped = follow_vehicles([a, b], torch.tensor([[1, 0], [0, 1]]))
+    assert [d.tolist() for d in swapped] == [[3, 2], [1, BASE]]
+    assert follow_vehicles([a, b], None) == [a, b]
+
+
+def test_a_held_choice_and_its_return_follow_the_vehicle_through_overtakes() -> None:
+    """The leader's vehicle holds +1 for K steps while the roles swap every step: it earns +1
+    at every step of its hold, whichever role it holds (the follower's base earns 0)."""
+    env = SwapEnv(2)
+    env.reset(seed=0)
+    labeller = RolloutLabeller(env, SwapEnv, chase_policy(env), depth=0, cfg=config())
+    branches = labeller.branch_env(1)
+    branches.load_state_dict(env.tile_state(env.state_dict(), 1))
+    plus_one = torch.full((2,), 2)
+    got = labeller.rollout(branches, [plus_one, torch.full((2,), BASE)], role=0)
+    torch.testing.assert_close(got, torch.full((2,), sum(GAMMA**t for t in range(K))))
+
+
 def test_branches_replay_the_highway_exactly(compose) -> None:
     """The tiled branches (all choices side by side, common random numbers) return, per choice,
     what stepping an env of the same copies by hand from the same state and stream returns.
@@ -196,13 +228,17 @@ def test_branches_replay_the_highway_exactly(compose) -> None:
         env.load_state_dict(snapshot)
         env.generator.manual_seed(cfg.branch_stream + 5)
         ret, alive = torch.zeros(4), torch.ones(4, dtype=torch.bool)
+        mine = torch.zeros(4, dtype=torch.long)  # the role the first leader's car holds
         for t in range(K + cfg.horizon):
             lead = torch.tensor(lead_action if t < K else [0.0, 0.0]).expand(4, 2)
-            step = env.step([lead.clone(), torch.zeros(4, 2)])
-            ret += alive * GAMMA**t * step.reward[:, 0]
-            cut = alive & step.done & ~step.terminated[:, 0]  # the other car crashed
-            ret += cut * sum(GAMMA**u for u in range(t + 1, K + cfg.horizon)) * step.reward[:, 0]
+            acts = [torch.where((mine == k)[:, None], lead, 0.0) for k in range(2)]
+            step = env.step(acts)
+            reward = step.reward[torch.arange(4), mine]
+            ret += alive * GAMMA**t * reward
+            cut = alive & step.done & ~step.terminated[torch.arange(4), mine]  # the other crashed
+            ret += cut * sum(GAMMA**u for u in range(t + 1, K + cfg.horizon)) * reward
             alive &= ~step.done
+            mine = step.next_role[torch.arange(4), mine]
         drew.append(not torch.equal(env.generator.get_state(), seeded))
         return ret
 

@@ -159,6 +159,15 @@ class ChoicePolicy:
         return actions
 
 
+def follow_vehicles(decisions: list[Tensor], next_role: Tensor | None) -> list[Tensor]:
+    """The decisions per role at t+1: each vehicle keeps its own through a role swap (a
+    position-based hierarchy's overtake; ``next_role`` None: fixed roles)."""
+    if next_role is None:
+        return decisions
+    now = torch.stack(decisions, dim=1)  # [B, roles at t]
+    return list(torch.empty_like(now).scatter_(1, next_role, now).unbind(1))
+
+
 def _require_state_copy(env: BatchedEnv) -> None:
     copies = type(env).state_dict is not BatchedEnv.state_dict
     tiles = type(env).tile_state is not BatchedEnv.tile_state
@@ -204,7 +213,8 @@ class RolloutLabeller:
     def rollout(self, env: BatchedEnv, held: list[Tensor], role: int) -> Tensor:
         """``[copies]``: role ``role``'s discounted return over the window of K + H steps of
         ``env`` from its current state, ``held`` (decisions per role) held for K steps, then
-        the base.
+        the base. The return and the held decisions follow the vehicles, not the role slots,
+        through overtakes (``next_role``): a choice is scored by what it earns its own vehicle.
 
         The window ends early only at the role's own termination (a crash: no future). Where
         the episode ends otherwise (another role's crash, the time limit) the rest of the window
@@ -216,18 +226,23 @@ class RolloutLabeller:
         obs = env.observe()
         ret = torch.zeros(env.num_envs)
         alive = torch.ones(env.num_envs, dtype=torch.bool)
+        vehicle = torch.full((env.num_envs, 1), role)  # the role the deciding vehicle holds
         decisions = held
         for t in range(window):
             if t >= cfg.decision_interval and t % cfg.decision_interval == 0:
                 decisions = self.policy.decide(obs, self.depth)
             step = env.step(self.policy.act(obs, decisions))
-            reward = step.reward[:, role]
+            reward = step.reward.gather(1, vehicle)[:, 0]
             ret += alive * gamma**t * reward
-            cut = alive & step.done & ~step.terminated_per_role()[:, role]
+            crashed = step.terminated_per_role().gather(1, vehicle)[:, 0]
+            cut = alive & step.done & ~crashed
             if cut.any():  # sum_{u=t+1}^{window-1} gamma^u, the rest of the window
                 rest = sum(gamma**u for u in range(t + 1, window))
                 ret += cut * rest * reward
             alive &= ~step.done
+            if step.next_role is not None:
+                vehicle = step.next_role.gather(1, vehicle)
+            decisions = follow_vehicles(decisions, step.next_role)
             obs = step.obs
         return ret
 
@@ -290,6 +305,7 @@ def run_episode(
             decisions = chosen
         for _ in range(k_steps):
             step = env.step(policy.act(obs, decisions))
+            decisions = follow_vehicles(decisions, step.next_role)
             returns += step.reward * alive[:, None]
             terminated |= alive & step.done & ~step.truncated
             alive &= ~step.done
