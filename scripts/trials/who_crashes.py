@@ -56,7 +56,8 @@ for mode in ("base", "rollout"):
         f"{mode}: episodes ended by a crash {ended.float().mean():.2f}; "
         f"leader only {((first_crash[:, 0] >= 0) & ~both).float().mean():.2f}, "
         f"follower only {((first_crash[:, 1] >= 0) & ~both).float().mean():.2f}, "
-        f"both at once {both.float().mean():.2f}; crash steps {sorted(first_crash.max(1).values[ended].tolist())}; "
+        f"both at once {both.float().mean():.2f}; "
+        f"crash steps {sorted(first_crash.max(1).values[ended].tolist())}; "
         f"share of decisions off the base {[round(x / 30, 2) for x in share.tolist()]}",
         flush=True,
     )
