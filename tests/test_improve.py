@@ -39,9 +39,16 @@ class ChaseEnv(BatchedEnv):
     -(a1 - a0)^2, so its best response to a leader holding +1 is +1 too. The state is the step
     count and the last actions, observed by both."""
 
-    def __init__(self, num_envs: int, episode_length: int = 12, leader_crash: bool = False):
+    def __init__(
+        self,
+        num_envs: int,
+        episode_length: int = 12,
+        leader_crash: bool = False,
+        coupled: bool = False,
+    ) -> None:
         super().__init__(num_envs)
         self.leader_crash = leader_crash  # a leader action of -1 crashes the leader
+        self.coupled = coupled  # the leader earns a0 (1 - 2 a1^2): a follower at +-1 flips it
         self.spec = EnvSpec(
             obs_dims=(3, 3), act_dims=(1, 1), levels=(0, 1), episode_length=episode_length
         )
@@ -62,7 +69,8 @@ class ChaseEnv(BatchedEnv):
         self.check_actions(actions)
         obs = self.observe()
         a0, a1 = actions[0][:, 0], actions[1][:, 0]
-        reward = torch.stack([a0, -((a1 - a0) ** 2)], dim=1)
+        leader = a0 * (1 - 2 * a1**2) if self.coupled else a0
+        reward = torch.stack([leader, -((a1 - a0) ** 2)], dim=1)
         self.t += 1
         self.last = torch.stack([a0, a1], dim=1)
         truncated = self.t >= self.spec.episode_length
@@ -128,18 +136,41 @@ def test_gains_match_the_closed_form_role_by_role() -> None:
     labeller = RolloutLabeller(env, ChaseEnv, policy, depth=0, cfg=config())
     snapshot = env.state_dict()
     held = sum(GAMMA**t for t in range(K))
-    leader = labeller.gains(snapshot, role=0, above=[], stream=0)
+    base = labeller.base(env.observe())
+    assert [d.tolist() for d in base] == [[BASE, BASE]] * 2
+    leader = labeller.gains(snapshot, role=0, others=base, stream=0)
     expected = torch.tensor([-held, 0.0, held, 0.0]).expand(2, 4)
     torch.testing.assert_close(leader, expected)
     plus_one = torch.full((2,), 2)  # the leader's decision: grid index 2 = +1
-    follower = labeller.gains(snapshot, role=1, above=[plus_one], stream=0)
+    follower = labeller.gains(snapshot, role=1, others=[plus_one, base[1]], stream=0)
     expected = torch.tensor([1 - 4.0, 1 - 1.0, 1.0, 0.0]) * held
     torch.testing.assert_close(follower, expected.expand(2, 4))
     # ...and with the leader on its base (0), the follower's best is its base: no gain.
-    follower_alone = labeller.gains(snapshot, role=1, above=[], stream=0)
+    follower_alone = labeller.gains(snapshot, role=1, others=base, stream=0)
     assert pick(follower_alone, 0.1).tolist() == [BASE, BASE]
     # the branches run in their own env: this one is left where it was
     assert torch.equal(env.t, snapshot["t"]) and torch.equal(env.last, snapshot["last"])
+
+
+def test_labels_hold_the_other_roles_decisions() -> None:
+    """Coupled ChaseEnv. The rollout policy's labels go role by role: with the follower on its
+    base (0) the leader picks +1, and the follower answers +1 with +1. The learners' labels are
+    given the others' decisions: with the follower at +1 the leader's +1 earns -1 a step, so
+    -1 is its best, and the follower matches a leader at -1."""
+    env = ChaseEnv(2, coupled=True)
+    env.reset(seed=0)
+    make = lambda n: ChaseEnv(n, coupled=True)  # noqa: E731
+    labeller = RolloutLabeller(env, make, chase_policy(env), depth=0, cfg=config())
+    obs, snapshot = env.observe(), env.state_dict()
+    held = sum(GAMMA**t for t in range(K))
+    leader, follower = labeller.label(snapshot, obs, stream=0, others=None)
+    torch.testing.assert_close(leader, torch.tensor([-held, 0.0, held, 0.0]).expand(2, 4))
+    assert pick(follower, 0.1).tolist() == [2, 2]  # +1, the answer to the leader's +1
+    plus_one, minus_one = torch.full((2,), 2), torch.zeros(2, dtype=torch.long)
+    leader, follower = labeller.label(snapshot, obs, stream=0, others=[minus_one, plus_one])
+    torch.testing.assert_close(leader, torch.tensor([held, 0.0, -held, 0.0]).expand(2, 4))
+    assert pick(leader, 0.1).tolist() == [0, 0]  # -1
+    assert pick(follower, 0.1).tolist() == [0, 0]  # the follower matches the leader's -1
 
 
 def test_a_window_cut_short_by_another_roles_crash_is_completed() -> None:
@@ -218,7 +249,7 @@ def test_branches_replay_the_highway_exactly(compose) -> None:
     policy = ChoicePolicy(still_2d, grids, interval=K, margin=0.5)
     cfg = config(horizon=60)  # long enough for obstacles to spawn from the branch stream
     labeller = RolloutLabeller(env, lambda n: make_env(cfg_env, n), policy, depth=0, cfg=cfg)
-    gains = labeller.gains(snapshot, role=0, above=[], stream=5)
+    gains = labeller.gains(snapshot, role=0, others=labeller.base(env.observe()), stream=5)
     assert gains.shape == (4, 10) and torch.equal(gains[:, -1], torch.zeros(4))
 
     seeded = torch.Generator().manual_seed(cfg.branch_stream + 5).get_state()

@@ -17,8 +17,10 @@ real return, for any algorithm's run on an env whose state can be copied and res
 2. **Rollout labels** (Bertsekas' rollout algorithm; its multiagent form, Bertsekas 2020, picks
    role by role). At a decision state the env's state is copied; for role k each choice is
    held K steps and then every role follows the base for ``horizon`` steps, from the same copy
-   and the same branch random stream. Roles above k hold the choices they made at this
-   decision, roles below it follow the base. Role k's gain of a choice is its discounted
+   and the same branch random stream, while the other roles hold the decisions they take at
+   this state for the first K steps (the learners' own in DAgger's rounds; in the rollout
+   policy's round the roles pick one by one in hierarchy order, given the picks above and
+   the base below). Role k's gain of a choice is its discounted
    return over that window minus that of the base branch (the base's gain is 0); a window
    that the episode's end cuts short (another role's crash, the time limit) is completed at
    the role's last reward, as the learners bootstrap there (:meth:`RolloutLabeller.rollout`).
@@ -247,22 +249,47 @@ class RolloutLabeller:
         return ret
 
     @torch.no_grad()
+    def base(self, obs: list[Tensor]) -> list[Tensor]:
+        """The base policy's decisions per role (the steps below the one being learned)."""
+        return self.policy.decide(obs, self.depth)
+
+    @torch.no_grad()
     def gains(
-        self, snapshot: dict[str, Any], role: int, above: list[Tensor], stream: int
+        self, snapshot: dict[str, Any], role: int, others: list[Tensor], stream: int
     ) -> Tensor:
-        """``[B, C]``: role ``role``'s gain of each choice over the base (the last column, 0)
-        from ``snapshot`` (a state of ``env``), the roles above it holding ``above``; the
-        branches' random stream is seeded ``branch_stream + stream``."""
+        """``[B, C]``: role ``role``'s gain of each choice over its base (the last column, 0)
+        from ``snapshot`` (a state of ``env``), the other roles holding their decisions
+        ``others[j]`` (``others[role]`` is ignored) for the first K steps; the branches'
+        random stream is seeded ``branch_stream + stream``."""
         n_copies, n_choices = self.env.num_envs, self.policy.grids[role].shape[0] + 1
         branches = self.branch_env(n_choices)
         branches.load_state_dict(self.env.tile_state(snapshot, n_choices))
         branches.generator.manual_seed(self.cfg.branch_stream + stream)
-        base = self.policy.decide(branches.observe(), self.depth)
-        held = [d.repeat(n_choices) for d in above] + base[len(above) :]
+        own_base = self.base(branches.observe())[role]
+        held = [d.repeat(n_choices) for d in others]
         tile = torch.arange(n_choices).repeat_interleave(n_copies)
-        held[role] = torch.where(tile < n_choices - 1, tile, base[role])
+        held[role] = torch.where(tile < n_choices - 1, tile, own_base)
         returns = self.rollout(branches, held, role).view(n_choices, n_copies).T
         return returns - returns[:, -1:]
+
+    def label(
+        self, snapshot: dict[str, Any], obs: list[Tensor], stream: int, others: list[Tensor] | None
+    ) -> list[Tensor]:
+        """Every role's gains at a decision state, each given the others' decisions ``others``
+        (those of the policy that drives, so that a role's gains hold when the others do what
+        they do: on highway_easy a leader's base continuation steers by where its follower is,
+        and a leader labelled with its follower on the base chose windows that crash 10x more
+        often, 3.4% against 0.3%, once the follower takes its own choice; ``docs/highway.md``).
+        ``others=None`` gives the rollout policy's labels: the roles pick one by one in
+        hierarchy order, each given the picks above it and the base below it (Bertsekas'
+        multiagent rollout)."""
+        if others is not None:
+            return [self.gains(snapshot, k, others, stream) for k in range(len(obs))]
+        others, labels = self.base(obs), []
+        for k in range(len(obs)):
+            labels.append(self.gains(snapshot, k, others, stream))
+            others = others[:k] + [pick(labels[k], self.policy.margin)] + others[k + 1 :]
+        return labels
 
 
 @dataclass
@@ -283,8 +310,8 @@ def run_episode(
 ) -> EpisodeResult:
     """One episode in every copy. Every K steps each role decides by ``policy``, or, with
     ``follow_labels``, by the rollout labels (the rollout policy). With ``labeller`` the decision
-    states of copies still in their first episode are labelled, role by role in hierarchy
-    order (each role's labels given the decisions of the roles above it)."""
+    states of copies still in their first episode are labelled (:meth:`RolloutLabeller.label`:
+    each role given the others' decisions, those of ``policy`` or of the rollout policy)."""
     n_roles, k_steps = env.spec.n_roles, policy.interval
     obs = env.reset(seed=seed)
     returns = torch.zeros(env.num_envs, n_roles)
@@ -295,14 +322,12 @@ def run_episode(
     for t0 in range(0, env.spec.episode_length, k_steps):
         decisions = policy.decide(obs)
         if labeller is not None:
-            snapshot = env.state_dict()
-            chosen: list[Tensor] = []
-            for k in range(n_roles):
-                gains = labeller.gains(snapshot, k, chosen, stream=t0)
+            labels = labeller.label(env.state_dict(), obs, t0, None if follow_labels else decisions)
+            for k, gains in enumerate(labels):
                 data_obs[k].append(obs[k][alive])
                 data_gains[k].append(gains[alive])
-                chosen.append(pick(gains, policy.margin) if follow_labels else decisions[k])
-            decisions = chosen
+            if follow_labels:
+                decisions = [pick(gains, policy.margin) for gains in labels]
         for _ in range(k_steps):
             step = env.step(policy.act(obs, decisions))
             decisions = follow_vehicles(decisions, step.next_role)
