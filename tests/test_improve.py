@@ -173,6 +173,33 @@ def test_labels_hold_the_other_roles_decisions() -> None:
     assert pick(follower, 0.1).tolist() == [0, 0]  # the follower matches the leader's -1
 
 
+class Constant(torch.nn.Module):
+    """A learner that always rates choice ``index`` best."""
+
+    def __init__(self, index: int, n_choices: int = 4) -> None:
+        super().__init__()
+        self.gains = torch.zeros(n_choices)
+        self.gains[index] = 1000.0  # above any margin
+
+    def forward(self, obs: Tensor) -> Tensor:
+        return self.gains.expand(obs.shape[0], -1)
+
+
+def test_a_second_step_keeps_the_first_steps_decisions_where_its_labels_keep_the_base() -> None:
+    """Step 2 over a step-1 learner that holds -1 (leader) and +1 (follower): where the
+    rollout labels keep the base, the rollout policy executes the step-1 decisions (not the
+    actor's 0), and the follower's labels are given the leader's resolved decision."""
+    env = ChaseEnv(2)
+    policy = chase_policy(env, margin=100.0)  # no choice beats the base by 100: labels keep it
+    policy.steps.append([Constant(0), Constant(2)])  # step 1: leader -1, follower +1
+    labeller = RolloutLabeller(env, ChaseEnv, policy, depth=1, cfg=config(margin=100.0))
+    policy.steps.append([Constant(3), Constant(3)])  # step 2's untrained learners
+    result = run_episode(env, policy, seed=0, labeller=labeller, follow_labels=True)
+    assert result.returns == pytest.approx([-12.0, -48.0])  # -1 each step; (1 - -1)^2 = 4
+    # the follower's label for +1 against its base (+1) given the leader at -1: 0
+    assert torch.equal(result.gains[1][:, 2], torch.zeros(len(result.gains[1])))
+
+
 def test_a_window_cut_short_by_another_roles_crash_is_completed() -> None:
     """The leader holding -1 crashes at the first step and ends the episode: its own window
     ends there (-1), the follower's is completed at its last reward. Its base (0) earns

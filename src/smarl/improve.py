@@ -114,11 +114,13 @@ def choice_head(obs_dim: int, n_choices: int, hidden: Sequence[int]) -> nn.Seque
     return nn.Sequential(*layers)
 
 
-def pick(gains: Tensor, margin: float) -> Tensor:
+def pick(gains: Tensor, margin: float, base: Tensor | None = None) -> Tensor:
     """``[B]`` decisions from ``[B, C]`` gains (the last column is the base): the best constant
-    action where it beats the base by ``margin``, else BASE."""
+    action where it beats the base by ``margin``, else the base's decision ``base`` (BASE, the
+    actor's, where not given)."""
     best_gain, best = gains[:, :-1].max(dim=1)
-    return torch.where(best_gain > margin, best, torch.full_like(best, BASE))
+    keep = torch.full_like(best, BASE) if base is None else base
+    return torch.where(best_gain > margin, best, keep)
 
 
 class ChoicePolicy:
@@ -285,10 +287,11 @@ class RolloutLabeller:
         multiagent rollout)."""
         if others is not None:
             return [self.gains(snapshot, k, others, stream) for k in range(len(obs))]
-        others, labels = self.base(obs), []
+        base = self.base(obs)
+        others, labels = list(base), []
         for k in range(len(obs)):
             labels.append(self.gains(snapshot, k, others, stream))
-            others = others[:k] + [pick(labels[k], self.policy.margin)] + others[k + 1 :]
+            others[k] = pick(labels[k], self.policy.margin, base[k])
         return labels
 
 
@@ -326,8 +329,9 @@ def run_episode(
             for k, gains in enumerate(labels):
                 data_obs[k].append(obs[k][alive])
                 data_gains[k].append(gains[alive])
-            if follow_labels:
-                decisions = [pick(gains, policy.margin) for gains in labels]
+            if follow_labels:  # where a label keeps the base, the step below decides
+                base = labeller.base(obs)
+                decisions = [pick(g, policy.margin, b) for g, b in zip(labels, base, strict=True)]
         for _ in range(k_steps):
             step = env.step(policy.act(obs, decisions))
             decisions = follow_vehicles(decisions, step.next_role)
