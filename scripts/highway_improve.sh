@@ -1,0 +1,47 @@
+#!/usr/bin/env bash
+# Issue 33's ladder with smarl-improve (docs/highway.md): for each case and seed, train the
+# 200k base run at the highway preset if it is not there, improve it (two policy-iteration
+# steps, 8 DAgger rounds each; resumes from its progress.pt), and copy the small results
+# (rounds.csv, summary.json) to results/highway/improve/<case>_s<seed>/.
+#
+#   bash scripts/highway_improve.sh RUNS_DIR CASE SEED [CASE SEED ...]
+#   bash scripts/highway_improve.sh /work/hw easy_maddpg 0 easy_smarl 0
+#
+# Cases: rung1 (one car, three obstacles, MADDPG), two_lane (one car, two lanes, an obstacle
+# in each, MADDPG), easy_maddpg / easy_smarl (highway_easy, two cars, SMARL linear),
+# hard_maddpg / hard_smarl (highway_hard). Every run is deterministic: a new machine retrains
+# the same base runs in about 4 minutes each and resumes nothing it lacks.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+runs=$1
+mkdir -p "$runs"
+shift
+py=.venv/bin/python
+while [ $# -ge 2 ]; do
+  name=$1 seed=$2
+  shift 2
+  case $name in
+    rung1) args=(algo=maddpg env=highway_easy env.n_agents=1) ;;
+    two_lane) args=(algo=maddpg env=highway_easy env.n_agents=1 env.n_lanes=2 env.n_obstacles=2
+                    env.n_observed_obstacles=2) ;;
+    easy_maddpg) args=(algo=maddpg env=highway_easy) ;;
+    easy_smarl) args=(algo=smarl env=highway_easy schedule=linear) ;;
+    hard_maddpg) args=(algo=maddpg env=highway_hard) ;;
+    hard_smarl) args=(algo=smarl env=highway_hard schedule=linear) ;;
+    *) echo "unknown case $name (rung1 two_lane easy_maddpg easy_smarl hard_maddpg hard_smarl)" >&2
+       exit 2 ;;
+  esac
+  dir=$runs/${name}_s$seed
+  if [ ! -f "$dir/summary.json" ]; then
+    .venv/bin/smarl-run "${args[@]}" seed="$seed" progress=false hydra.run.dir="$dir" \
+      > "$dir.train.log" 2>&1
+  fi
+  OMP_NUM_THREADS=1 .venv/bin/smarl-improve "$dir" steps=2 rounds=8 >> "$dir.improve.log" 2>&1
+  out=results/highway/improve/${name}_s$seed
+  mkdir -p "$out"
+  cp "$dir/improve/rounds.csv" "$dir/improve/summary.json" "$out/"
+  "$py" -c "import json; d = json.load(open('$dir/summary.json')); print(json.dumps(
+    {'base_run': {'eval': d['eval'], 'env_steps': d['env_steps'], 'seed': d['seed']},
+     'command': 'smarl-run ${args[*]} seed=$seed; smarl-improve <run> steps=2 rounds=8'},
+    indent=2))" > "$out/base_run.json"
+done
