@@ -4,8 +4,12 @@
 # steps, 8 DAgger rounds each; resumes from its progress.pt), and copy the small results
 # (rounds.csv, summary.json) to results/highway/improve/<case>_s<seed>/.
 #
-#   bash scripts/highway_improve.sh RUNS_DIR CASE SEED [CASE SEED ...]
+#   bash scripts/highway_improve.sh RUNS_DIR CASE SEED [CASE SEED ...] [-- KEY=VALUE ...]
 #   bash scripts/highway_improve.sh /work/hw easy_maddpg 0 easy_smarl 0
+#   bash scripts/highway_improve.sh /work/hw easy_maddpg 0 -- 'hidden=[512,512,512]' out=improve_512
+#
+# Keys after `--` go to smarl-improve (ImproveConfig). With `out=NAME` the results are read
+# from <run>/NAME and copied to results/highway/improve/<case>_s<seed>_NAME/.
 #
 # Cases: rung1 (one car, three obstacles, MADDPG), two_lane (one car, two lanes, an obstacle
 # in each, MADDPG), easy_maddpg / easy_smarl (highway_easy, two cars, SMARL linear),
@@ -17,6 +21,17 @@ runs=$1
 mkdir -p "$runs"
 shift
 py=.venv/bin/python
+cases=()
+while [ $# -gt 0 ] && [ "$1" != -- ]; do cases+=("$1"); shift; done
+[ $# -gt 0 ] && shift  # the --
+improve_keys=("$@")
+out_name=improve
+for key in "${improve_keys[@]}"; do
+  case $key in out=*) out_name=${key#out=} ;; esac
+done
+suffix=""
+[ "$out_name" != improve ] && suffix=_$out_name
+set -- "${cases[@]}"
 while [ $# -ge 2 ]; do
   name=$1 seed=$2
   shift 2
@@ -36,12 +51,13 @@ while [ $# -ge 2 ]; do
     .venv/bin/smarl-run "${args[@]}" seed="$seed" progress=false hydra.run.dir="$dir" \
       > "$dir.train.log" 2>&1
   fi
-  OMP_NUM_THREADS=1 .venv/bin/smarl-improve "$dir" steps=2 rounds=8 >> "$dir.improve.log" 2>&1
-  out=results/highway/improve/${name}_s$seed
+  OMP_NUM_THREADS=1 .venv/bin/smarl-improve "$dir" steps=2 rounds=8 "${improve_keys[@]}" \
+    >> "$dir.$out_name.log" 2>&1
+  out=results/highway/improve/${name}_s$seed$suffix
   mkdir -p "$out"
-  cp "$dir/improve/rounds.csv" "$dir/improve/summary.json" "$out/"
+  cp "$dir/$out_name/rounds.csv" "$dir/$out_name/summary.json" "$out/"
   "$py" -c "import json; d = json.load(open('$dir/summary.json')); print(json.dumps(
     {'base_run': {'eval': d['eval'], 'env_steps': d['env_steps'], 'seed': d['seed']},
-     'command': 'smarl-run ${args[*]} seed=$seed; smarl-improve <run> steps=2 rounds=8'},
+     'command': 'smarl-run ${args[*]} seed=$seed; smarl-improve <run> steps=2 rounds=8 ${improve_keys[*]}'},
     indent=2))" > "$out/base_run.json"
 done
