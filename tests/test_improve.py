@@ -23,7 +23,6 @@ from smarl.improve import (
     choice_head,
     fit_head,
     follow_vehicles,
-    holdout_mask,
     main,
     parse_args,
     pick,
@@ -330,37 +329,6 @@ def test_dagger_recovers_the_rollout_policy_on_its_own_states() -> None:
     policy.steps.append(heads)
     learned = run_episode(env, policy, seed=2)
     assert learned.returns == pytest.approx([12.0, 0.0], abs=1e-6)
-
-
-def test_a_fit_keeps_the_weights_that_regret_least_on_the_held_out_labels() -> None:
-    """Fitted labels that contradict the held-out ones (the same state, choice 1 best where
-    the held-out fifth says choice 0): a head that starts right on the held-out labels is
-    kept as it was, while without the holdout the fit learns the contradiction."""
-    obs = torch.ones(50, 3)
-    held = holdout_mask(50, 0.2)
-    assert int(held.sum()) == 10 and holdout_mask(60, 0.2)[:50].equal(held)  # stable as data grows
-    gains = torch.zeros(50, 4)  # choices 0, 1, 2 and the base (last, 0)
-    gains[held, 0], gains[~held, 1] = 5.0, 5.0
-
-    def head_for_choice_0() -> torch.nn.Sequential:
-        head = choice_head(3, 4, [8])
-        with torch.no_grad():
-            head[-1].weight.zero_()
-            head[-1].bias.copy_(torch.tensor([5.0, 0.0, 0.0, 0.0]))
-        return head
-
-    generator = torch.Generator().manual_seed(0)
-    kept = head_for_choice_0()
-    fit = fit_head(
-        kept, obs, gains, config(fit_steps=200, batch_size=16, check_every=50), generator
-    )
-    assert fit["heldout_regret"] == 0.0 and fit["kept_step"] == 0
-    assert pick(kept(obs[:1]), 0.5).item() == 0
-    learned = head_for_choice_0()
-    everything = config(fit_steps=1000, batch_size=16, lr=0.01, holdout=0.0)
-    fit = fit_head(learned, obs, gains, everything, generator)  # the means: 1.0 and 4.0
-    assert pick(learned(obs[:1]), 0.5).item() == 1
-    assert fit["regret"] == pytest.approx(1.0)  # 10 of the 50 labels regret 5
 
 
 def test_an_env_that_cannot_copy_its_state_is_refused(compose) -> None:

@@ -27,8 +27,6 @@ real return, for any algorithm's run on an env whose state can be copied and res
 3. **The learner** per role: an MLP of the role's observation that regresses all C gains
    (clipped to +-``gain_clip``; cost-sensitive, so a crashing choice weighs more than a
    near-tie) and picks the best choice where it beats the base by ``margin``, else the base.
-   A fixed fifth of the labels is held out; each fit keeps the weights that regret least
-   there (early stopping: the two-car highway's learners overfit their labels).
 4. **DAgger** (Ross et al. 2011). Round 0 drives by the rollout labels; every later round drives
    by the learners alone, labels every decision state they visit, adds them to the data and
    refits. A learner fitted only on the rollout policy's states is no better than the base;
@@ -73,13 +71,7 @@ class ImproveConfig:
     gamma: float = 0.99  # discount of the branch returns
     gain_clip: float = 50.0  # the learner's regression targets are clipped to +-this
     copies: int = 128  # env copies per episode (labels per decision state and role)
-    fit_steps: int = 6000  # Adam steps per fit at most, on all labels so far
-    # Every 1/holdout-th label (a fixed fifth) is held out of the fits; each fit keeps the
-    # weights that regret least on it, checked every `check_every` steps (early stopping).
-    # Why: on highway_easy's two cars the follower's held-out regret rises after ~2000 of the
-    # 6000 steps (12.1 -> 17.0 on round 0's labels; docs/highway.md). 0: no holdout.
-    holdout: float = 0.2
-    check_every: int = 500
+    fit_steps: int = 6000  # Adam steps per fit, on all labels so far
     batch_size: int = 512
     lr: float = 1e-3
     hidden: list[int] = field(default_factory=lambda: [256, 256])
@@ -97,11 +89,6 @@ class ImproveConfig:
             raise ConfigError("rounds and horizon must be >= 0, eval_episodes >= 1")
         if self.levels < 2:
             raise ConfigError(f"levels must be >= 2, got {self.levels}")
-        if not 0 <= self.holdout < 1 or self.check_every < 1:
-            raise ConfigError(
-                f"holdout must be in [0, 1) and check_every >= 1, got {self.holdout}, "
-                f"{self.check_every}"
-            )
 
 
 BASE = -1  # a role's decision "follow the base policy" (choice index C - 1 in a learner's output)
@@ -364,63 +351,29 @@ def run_episode(
     return result
 
 
-def regret(head: Callable[[Tensor], Tensor], obs: Tensor, gains: Tensor, margin: float) -> Tensor:
-    """``[N]``: per label, the gain of the label's own pick minus that of ``head``'s pick."""
-    with torch.no_grad():
-        labels, mine = pick(gains, margin), pick(head(obs), margin)
-        column = lambda d: (d % gains.shape[1])[:, None]  # noqa: E731 (BASE -> the last column)
-        return (gains.gather(1, column(labels)) - gains.gather(1, column(mine)))[:, 0]
-
-
-def holdout_mask(n: int, holdout: float) -> Tensor:
-    """``[n]``: which labels are held out, every ``round(1 / holdout)``-th one (none at 0). The
-    same labels whatever data follows, so a held-out label never enters a later fit."""
-    if holdout == 0:
-        return torch.zeros(n, dtype=torch.bool)
-    return torch.arange(n) % round(1 / holdout) == 0
-
-
 def fit_head(
     head: nn.Module, obs: Tensor, gains: Tensor, cfg: ImproveConfig, generator: torch.Generator
 ) -> dict[str, float]:
-    """Regress all C gains (clipped) by MSE on the labels not held out (``holdout_mask``),
-    keeping the weights that regret least on the held-out ones (the start included). Returns
-    the final batch loss, the agreement with the labels' own picks and the regret on the
-    fitted labels, the held-out regret and the step the weights were kept from."""
+    """Regress all C gains (clipped) by MSE; returns the final batch loss, the agreement with
+    the labels' own picks and the regret (label gain of the label's pick minus of the fit's)."""
     opt = torch.optim.Adam(head.parameters(), lr=cfg.lr)
     target = gains.clamp(-cfg.gain_clip, cfg.gain_clip)
-    held = holdout_mask(len(obs), cfg.holdout)
-    train = (~held).nonzero()[:, 0]
-    best = (float("inf"), 0, None)  # held-out regret, step, weights
-
-    def check(step: int) -> None:
-        nonlocal best
-        if held.any():
-            score = float(regret(head, obs[held], gains[held], cfg.margin).mean())
-            if score < best[0]:
-                best = (score, step, {k: v.clone() for k, v in head.state_dict().items()})
-
-    check(0)
     loss = torch.zeros(())
-    for step in range(1, cfg.fit_steps + 1):
-        idx = train[torch.randint(len(train), (cfg.batch_size,), generator=generator)]
+    for _ in range(cfg.fit_steps):
+        idx = torch.randint(len(obs), (cfg.batch_size,), generator=generator)
         loss = (head(obs[idx]) - target[idx]).pow(2).mean()
         opt.zero_grad()
         loss.backward()
         opt.step()
-        if step % cfg.check_every == 0 or step == cfg.fit_steps:
-            check(step)
-    if best[2] is not None:
-        head.load_state_dict(best[2])
+    loss = loss.detach()
     with torch.no_grad():
-        fitted = regret(head, obs[train], gains[train], cfg.margin)
-        agreement = pick(gains[train], cfg.margin) == pick(head(obs[train]), cfg.margin)
+        labels, mine = pick(gains, cfg.margin), pick(head(obs), cfg.margin)
+        column = lambda d: (d % gains.shape[1])[:, None]  # noqa: E731 (BASE -> the last column)
+        regret = gains.gather(1, column(labels)) - gains.gather(1, column(mine))
     return {
         "loss": loss.item(),
-        "agreement": float(agreement.float().mean()),
-        "regret": float(fitted.mean()),
-        "heldout_regret": best[0] if held.any() else float("nan"),
-        "kept_step": best[1] if held.any() else cfg.fit_steps,
+        "agreement": float((labels == mine).float().mean()),
+        "regret": float(regret.mean()),
     }
 
 
