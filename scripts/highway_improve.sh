@@ -12,9 +12,11 @@
 # from <run>/NAME and copied to results/highway/improve/<case>_s<seed>_NAME/.
 #
 # Cases: rung1 (one car, three obstacles, MADDPG), two_lane (one car, two lanes, an obstacle
-# in each, MADDPG), easy_maddpg / easy_smarl (highway_easy, two cars, SMARL linear),
-# hard_maddpg / hard_smarl (highway_hard). Every run is deterministic: a new machine retrains
-# the same base runs in about 4 minutes each and resumes nothing it lacks.
+# in each, MADDPG), pair_two_lane (two cars, two lanes, an obstacle in each, MADDPG),
+# pair_free_lane (two cars, three lanes, two obstacles: a lane always free, MADDPG),
+# easy_maddpg / easy_smarl (highway_easy, two cars, SMARL linear), hard_maddpg / hard_smarl
+# (highway_hard). Every run is deterministic: a new machine retrains the same base runs in
+# about 4 minutes each and resumes nothing it lacks.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 runs=$1
@@ -39,11 +41,15 @@ while [ $# -ge 2 ]; do
     rung1) args=(algo=maddpg env=highway_easy env.n_agents=1) ;;
     two_lane) args=(algo=maddpg env=highway_easy env.n_agents=1 env.n_lanes=2 env.n_obstacles=2
                     env.n_observed_obstacles=2) ;;
+    pair_two_lane) args=(algo=maddpg env=highway_easy env.n_lanes=2 env.n_obstacles=2
+                         env.n_observed_obstacles=2 'env.author.start_lane=[0,1]') ;;
+    pair_free_lane) args=(algo=maddpg env=highway_easy env.n_obstacles=2) ;;
     easy_maddpg) args=(algo=maddpg env=highway_easy) ;;
     easy_smarl) args=(algo=smarl env=highway_easy schedule=linear) ;;
     hard_maddpg) args=(algo=maddpg env=highway_hard) ;;
     hard_smarl) args=(algo=smarl env=highway_hard schedule=linear) ;;
-    *) echo "unknown case $name (rung1 two_lane easy_maddpg easy_smarl hard_maddpg hard_smarl)" >&2
+    *) echo "unknown case $name (rung1 two_lane pair_two_lane pair_free_lane easy_maddpg easy_smarl" \
+            "hard_maddpg hard_smarl)" >&2
        exit 2 ;;
   esac
   dir=$runs/${name}_s$seed

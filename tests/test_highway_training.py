@@ -297,3 +297,19 @@ def test_bicycle_variant_config(compose) -> None:
     ) and cfg.algo.critic.bound_bootstrap
     assert (cfg.warmup_actions, list(cfg.algo.noise_scale)) == ("policy", [1.0, 0.1])
     validate(cfg)
+
+
+@pytest.mark.parametrize("env", ["highway_easy", "highway_hard"])
+@pytest.mark.parametrize("algo", ["maddpg", "smarl", "m3ddpg"])
+def test_thesis_settings_config(compose, env: str, algo: str) -> None:
+    """+experiment=highway_thesis: the thesis's own settings (issue 33 item 5) over the preset,
+    for every algorithm and highway env, the command line still winning."""
+    cfg = compose(["+experiment=highway_thesis", f"algo={algo}", f"env={env}"])
+    assert (cfg.total_steps, cfg.batch_size, cfg.updates_per_step) == (1_000_000, 1440, 0.025)
+    assert list(cfg.algo.model.actor_hidden) == list(cfg.algo.model.critic_hidden) == [256] * 4
+    assert cfg.algo.obs_norm and cfg.algo.critic.l2 == 0.01
+    assert (cfg.algo.exploration.name, cfg.algo.exploration.std) == ("param_noise", 0.2)
+    assert cfg.env.action_mode == "direct"  # the preset's, kept
+    validate(cfg)
+    cfg = compose(["+experiment=highway_thesis", f"env={env}", "batch_size=64"])
+    assert cfg.batch_size == 64
