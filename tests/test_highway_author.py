@@ -493,3 +493,45 @@ def test_a_clamp_or_start_lane_off_the_road_is_a_config_error(
 ) -> None:
     with pytest.raises(ConfigError, match=re.escape(message)):
         make_env(**overrides)
+
+
+def test_ghost_crashes_let_the_others_drive_on_until_every_learner_has_crashed() -> None:
+    """Branch rollouts (smarl-improve, other_crash=ghost): vehicle 0 rear-ends the obstacle and
+    becomes a ghost standing where it crashed; the copy goes on, vehicle 1 runs every substep,
+    drives through the ghost unharmed, and the episode ends when it too hits the obstacle."""
+    env = make_env(n_agents=2, n_obstacles=1, n_observed_obstacles=1)
+    env.ghost_crashes = True
+    scene = {
+        "x": torch.tensor([[0.0, -5.0, 2.4]]),
+        "y": torch.tensor([[1.25, 6.25, 1.25]]),
+        "speed": torch.tensor([[20.0, 10.0, 7.0]]),
+        "cruise_speed": 7.0,
+        "acceleration": torch.tensor([[0.0, 4.0]]),
+        "steering": 0.0,
+    }
+    env.set_state(**scene)
+    step = env.step([torch.zeros(1, 2)] * 2)
+    assert not step.done.item() and step.terminated.tolist() == [[True, False]]
+    assert step.reward[0, 0].item() == -250.0
+    follower_x = -5.0 + sum((10.0 + 4.0 * DT * (k + 1)) * DT for k in range(9))  # 9 substeps
+    assert env.state.x[0, 1].item() == pytest.approx(follower_x, abs=1e-4)
+    ghost_x = env.state.x[0, 0].item()
+    step = env.step([torch.ones(1, 2)] * 2)  # the ghost ignores its actions and stands
+    assert not step.done.item() and not step.terminated.any()
+    assert env.state.x[0, 0].item() == ghost_x and env.state.speed[0, 0].item() == 0.0
+    on_the_ghost = {"x": torch.tensor([[ghost_x, ghost_x + 0.5]]), "y": 1.25}
+    env.set_state(**on_the_ghost, speed=torch.tensor([[0.0, 0.0]]), acceleration=0.0)
+    step = env.step([torch.zeros(1, 2)] * 2)  # vehicle 1 on top of the ghost: no crash
+    assert not step.done.item() and not step.terminated.any()
+    obstacle_x = env.state.x[0, 2].item()
+    env.set_state(x=torch.tensor([[ghost_x + 50.0, obstacle_x - 1.0]]))
+    step = env.step([torch.zeros(1, 2)] * 2)  # vehicle 1 into the obstacle: the last learner
+    assert step.done.item() and step.terminated.sum().item() == 1
+    assert not step.truncated.item() and not env._ghost.any()  # the reset cleared the ghost
+    env.set_state(**scene)  # a restored state clears the ghosts too
+    env.step([torch.zeros(1, 2)] * 2)
+    env.load_state_dict(env.state_dict())
+    assert not env._ghost.any()
+    env.ghost_crashes = False  # the env's own rule: any crash ends the copy's episode
+    env.set_state(**scene)
+    assert env.step([torch.zeros(1, 2)] * 2).done.item()

@@ -108,7 +108,9 @@ def chase_policy(env: ChaseEnv, margin: float = 0.1) -> ChoicePolicy:
 
 
 def config(**changes) -> ImproveConfig:
-    return ImproveConfig(**({"decision_interval": K, "horizon": 4, "gamma": GAMMA} | changes))
+    """The toy envs end an episode at any crash (no ghosts): ``other_crash=complete``."""
+    defaults = {"decision_interval": K, "horizon": 4, "gamma": GAMMA, "other_crash": "complete"}
+    return ImproveConfig(**(defaults | changes))
 
 
 def test_action_grid_lists_every_constant_action() -> None:
@@ -259,7 +261,8 @@ def test_a_held_choice_and_its_return_follow_the_vehicle_through_overtakes() -> 
     torch.testing.assert_close(got, torch.full((2,), sum(GAMMA**t for t in range(K))))
 
 
-def test_branches_replay_the_highway_exactly(compose) -> None:
+@pytest.mark.parametrize("other_crash", ["ghost", "complete"])
+def test_branches_replay_the_highway_exactly(compose, other_crash: str) -> None:
     """The tiled branches (all choices side by side, common random numbers) return, per choice,
     what stepping an env of the same copies by hand from the same state and stream returns.
     (Exact here, obstacles spawning included, because the env draws at the same steps in every
@@ -274,7 +277,7 @@ def test_branches_replay_the_highway_exactly(compose) -> None:
     snapshot = env.state_dict()
     grids = [action_grid(2, 3)] * env.spec.n_roles
     policy = ChoicePolicy(still_2d, grids, interval=K, margin=0.5)
-    cfg = config(horizon=60)  # long enough for obstacles to spawn from the branch stream
+    cfg = config(horizon=60, other_crash=other_crash)  # long enough for obstacles to spawn
     labeller = RolloutLabeller(env, lambda n: make_env(cfg_env, n), policy, depth=0, cfg=cfg)
     gains = labeller.gains(snapshot, role=0, others=labeller.base(env.observe()), stream=5)
     assert gains.shape == (4, 10) and torch.equal(gains[:, -1], torch.zeros(4))
@@ -283,6 +286,7 @@ def test_branches_replay_the_highway_exactly(compose) -> None:
     drew = []
 
     def by_hand(lead_action: list[float]) -> Tensor:
+        env.ghost_crashes = other_crash == "ghost"
         env.load_state_dict(snapshot)
         env.generator.manual_seed(cfg.branch_stream + 5)
         ret, alive = torch.zeros(4), torch.ones(4, dtype=torch.bool)
@@ -293,11 +297,13 @@ def test_branches_replay_the_highway_exactly(compose) -> None:
             step = env.step(acts)
             reward = step.reward[torch.arange(4), mine]
             ret += alive * GAMMA**t * reward
-            cut = alive & step.done & ~step.terminated[torch.arange(4), mine]  # the other crashed
+            own_crash = step.terminated[torch.arange(4), mine]
+            cut = alive & step.done & ~own_crash  # complete: the other crashed; or the time limit
             ret += cut * sum(GAMMA**u for u in range(t + 1, K + cfg.horizon)) * reward
-            alive &= ~step.done
+            alive &= ~(step.done | own_crash)
             mine = step.next_role[torch.arange(4), mine]
         drew.append(not torch.equal(env.generator.get_state(), seeded))
+        env.ghost_crashes = False
         return ret
 
     base = by_hand([0.0, 0.0])
@@ -399,3 +405,47 @@ def test_cli_improves_a_trained_run_and_resumes(compose, tmp_path, monkeypatch) 
     assert list(csv.DictReader((run_dir / "stopped" / "rounds.csv").open())) == whole
     with pytest.raises(SystemExit, match="holds a run with other settings"):
         main([*args, "rounds=2", "steps=2", "out=stopped"])
+
+
+@pytest.mark.parametrize("other_crash", ["ghost", "complete"])
+def test_a_roles_own_crash_counts_after_another_roles_crash(compose, other_crash: str) -> None:
+    """highway_easy, by hand: the follower rear-ends an obstacle at the first step, whatever it
+    does; the leader, 15 m behind the obstacle of its own lane, hits it within the window at
+    full throttle and not at its base (constant speed). With ``other_crash=ghost`` the branch
+    goes on and full throttle's window counts the leader's crash; with ``complete`` the
+    follower's crash ends it first, and the window is completed at the leader's last reward,
+    which hides the crash (the label defect behind highway_easy's rollout crashes)."""
+    from smarl.runner import make_env
+
+    cfg_env = compose(["env=highway_easy"])
+    env = make_env(cfg_env, 1)
+    env.reset(seed=0)
+    env.set_state(
+        x=torch.tensor([[50.0, 30.0, 65.0, 33.0, 200.0]]),
+        y=torch.tensor([[1.25, 3.75, 1.25, 3.75, 6.25]]),
+        speed=torch.tensor([[10.0, 20.0, 5.0, 5.0, 5.0]]),
+        cruise_speed=5.0,
+        acceleration=0.0,
+        steering=0.0,
+    )
+    grids = [action_grid(2, 3)] * 2
+    policy = ChoicePolicy(still_2d, grids, interval=K, margin=0.5)
+    cfg = config(other_crash=other_crash)
+    labeller = RolloutLabeller(env, lambda n: make_env(cfg_env, n), policy, depth=0, cfg=cfg)
+    base = [torch.full((1,), BASE)] * 2
+    gains = labeller.gains(env.state_dict(), role=0, others=base, stream=0)[0]
+    full_throttle = 7  # (+1, 0)
+    if other_crash == "ghost":
+        assert gains[full_throttle] < -100.0  # the crash penalty, discounted a few steps
+    else:
+        assert -2.0 < gains[full_throttle] < 2.0
+    follower = labeller.gains(env.state_dict(), role=1, others=base, stream=0)[0]
+    assert (follower[:-1] == 0).all()  # it crashes at the first step, whatever it holds
+
+
+def test_ghost_crashes_need_an_env_that_goes_on() -> None:
+    env = ChaseEnv(2, leader_crash=True)
+    with pytest.raises(ConfigError, match="other_crash=complete"):
+        RolloutLabeller(env, ChaseEnv, chase_policy(env), depth=0, cfg=config(other_crash="ghost"))
+    with pytest.raises(ConfigError, match="other_crash must be"):
+        config(other_crash="ignore")

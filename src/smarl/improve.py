@@ -21,9 +21,10 @@ real return, for any algorithm's run on an env whose state can be copied and res
    this state for the first K steps (the learners' own in DAgger's rounds; in the rollout
    policy's round the roles pick one by one in hierarchy order, given the picks above and
    the base below). Role k's gain of a choice is its discounted
-   return over that window minus that of the base branch (the base's gain is 0); a window
-   that the episode's end cuts short (another role's crash, the time limit) is completed at
-   the role's last reward, as the learners bootstrap there (:meth:`RolloutLabeller.rollout`).
+   return over that window minus that of the base branch (the base's gain is 0). Another
+   role's crash does not end a branch: the crashed car stays as a ghost, so a role's own
+   later crash counts (``other_crash``); a window that the time limit cuts short is completed
+   at the role's last reward, as the learners bootstrap there (:meth:`RolloutLabeller.rollout`).
 3. **The learner** per role: an MLP of the role's observation that regresses all C gains
    (clipped to +-``gain_clip``; cost-sensitive, so a crashing choice weighs more than a
    near-tie) and picks the best choice where it beats the base by ``margin``, else the base.
@@ -76,6 +77,12 @@ class ImproveConfig:
     lr: float = 1e-3
     hidden: list[int] = field(default_factory=lambda: [256, 256])
     branch_stream: int = 7  # the branches' random stream is seeded stream + decision index
+    # Where another role's crash would end a branch: "ghost" (the env goes on, the crashed car
+    # a standing ghost that collides with nothing, so the role's own later crash counts) or
+    # "complete" (the window is completed at the role's last reward). With "complete", 11 of 12
+    # crashes that a two-car rollout policy's chosen window did not foresee were windows that
+    # the other car's crash had cut short (highway_easy, docs/highway.md).
+    other_crash: str = "ghost"
     eval_episodes: int = 2  # evaluation episodes of `copies` copies, after every fit
     seed: int = 0
     out: str = "improve"  # the output folder, inside the run folder
@@ -89,6 +96,8 @@ class ImproveConfig:
             raise ConfigError("rounds and horizon must be >= 0, eval_episodes >= 1")
         if self.levels < 2:
             raise ConfigError(f"levels must be >= 2, got {self.levels}")
+        if self.other_crash not in ("ghost", "complete"):
+            raise ConfigError(f"other_crash must be ghost or complete, got {self.other_crash!r}")
 
 
 BASE = -1  # a role's decision "follow the base policy" (choice index C - 1 in a learner's output)
@@ -198,6 +207,13 @@ class RolloutLabeller:
         cfg: ImproveConfig,
     ) -> None:
         _require_state_copy(env)
+        ghost = cfg.other_crash == "ghost" and env.spec.n_roles > 1
+        if ghost and not env.supports_ghost_crashes:
+            raise ConfigError(
+                f"{type(env).__name__} cannot go on after one role's crash (other_crash=ghost); "
+                "use other_crash=complete"
+            )
+        self.ghost = ghost
         self.env, self.make_env, self.policy, self.depth, self.cfg = (
             env,
             make_env,
@@ -211,6 +227,7 @@ class RolloutLabeller:
         if tiles not in self._branch_envs:
             env = self.make_env(tiles * self.env.num_envs)
             env.random_tiles = tiles
+            env.ghost_crashes = self.ghost
             self._branch_envs[tiles] = env
         return self._branch_envs[tiles]
 
@@ -220,11 +237,13 @@ class RolloutLabeller:
         the base. The return and the held decisions follow the vehicles, not the role slots,
         through overtakes (``next_role``): a choice is scored by what it earns its own vehicle.
 
-        The window ends early only at the role's own termination (a crash: no future). Where
-        the episode ends otherwise (another role's crash, the time limit) the rest of the window
-        is completed at the role's last reward, as the learners bootstrap there: cutting the
-        episode short must not pay (every reward <= 0 on the highway, so a follower whose
-        leader crashes would otherwise gain by the crash)."""
+        The window ends early only at the role's own termination (a crash: no future). With
+        ``other_crash=ghost`` another role's crash does not end the branch (the env's
+        ``ghost_crashes``). Where the episode ends otherwise (the time limit; with
+        ``complete``, another role's crash) the rest of the window is completed at the role's
+        last reward, as the learners bootstrap there: cutting the episode short must not pay
+        (every reward <= 0 on the highway, so a follower whose leader crashes would otherwise
+        gain by the crash)."""
         cfg, gamma = self.cfg, self.cfg.gamma
         window = cfg.decision_interval + cfg.horizon
         obs = env.observe()
@@ -243,7 +262,7 @@ class RolloutLabeller:
             if cut.any():  # sum_{u=t+1}^{window-1} gamma^u, the rest of the window
                 rest = sum(gamma**u for u in range(t + 1, window))
                 ret += cut * rest * reward
-            alive &= ~step.done
+            alive &= ~(step.done | crashed)  # a ghost's rewards are not the role's
             if step.next_role is not None:
                 vehicle = step.next_role.gather(1, vehicle)
             decisions = follow_vehicles(decisions, step.next_role)

@@ -105,10 +105,15 @@ class Step:
     truncated: Tensor
     next_role: Tensor | None = None
     info: dict[str, Any] = field(default_factory=dict)
+    # [B] where the episode ended, given only where that differs from "a role terminated or
+    # the time limit" (BatchedEnv.ghost_crashes: a role's crash ends no one else's episode)
+    ended: Tensor | None = None
 
     @property
     def done(self) -> Tensor:
         """``[B]``: copies whose episode ended at this step (and were reset)."""
+        if self.ended is not None:
+            return self.ended
         terminated = self.terminated.any(dim=1) if self.terminated.dim() == 2 else self.terminated
         return terminated | self.truncated
 
@@ -184,6 +189,16 @@ class BatchedEnv(ABC):
     (common random numbers). An env draws when any copy needs to (a spawn), so a tile's
     numbers equal those of an env of ``num_envs // C`` copies only while both draw at the same
     steps. Envs that support it implement :meth:`tile_state`."""
+
+    supports_ghost_crashes: bool = False
+    ghost_crashes: bool = False
+    """Branch rollouts only (``smarl-improve``'s ``other_crash=ghost``): a crash ends no one's
+    episode but the crashing vehicle's. Its role is ``terminated`` at that step; from then on
+    the vehicle stands where it crashed as a ghost that collides with nothing (the others still
+    see it), and the copy's episode ends once
+    every learning vehicle has crashed (or at the time limit). So a role's return over a window
+    counts its own later crash where another role crashed first. Envs that implement it set
+    ``supports_ghost_crashes``; a :meth:`load_state_dict` clears the ghosts."""
 
     def tile_state(self, state: dict[str, Any], tiles: int) -> dict[str, Any]:
         """``state`` (a :meth:`state_dict` of B copies) repeated ``tiles`` times, tile-major,

@@ -281,6 +281,7 @@ class HighwayEnv(BatchedEnv):
         self._not_self = (agent_index[:, None] != torch.arange(self.n_vehicles, device=dev))[
             ..., None
         ]
+        self._ghost = torch.zeros(n_agents, b, dtype=torch.bool, device=dev)  # ghost_crashes
         self.model: MotionModel = model_class(self)
         self.vehicle_length, self.vehicle_width = (
             self.model.vehicle_length,
@@ -424,6 +425,7 @@ class HighwayEnv(BatchedEnv):
         s.acceleration.masked_fill_(copies, 0.0)
         s.steering.masked_fill_(copies, 0.0)
         s.t.masked_fill_(copies, 0)
+        self._ghost.masked_fill_(copies, False)
         self.model.spawn_obstacles(copies)
 
     def crashed_vehicles(self) -> Tensor:
@@ -543,15 +545,29 @@ class HighwayEnv(BatchedEnv):
             steering_step = vehicle_actions[..., 1] * (self.steering_rate * self.dt)
         crashed = torch.zeros(n_agents, self.num_envs, dtype=torch.bool, device=self.device)
         for substep in range(cfg.substeps):
-            # a copy's substeps stop once a vehicle in it is done, where the model says so
-            live = ~crashed.any(dim=0) if model.stops_at_done else None
+            # a copy's substeps stop once a vehicle in it is done (ghost_crashes: once every
+            # learning vehicle is), where the model says so
+            live = None
+            if self.ghost_crashes:
+                acceleration_step, steering_step = self._freeze_ghosts(
+                    crashed, acceleration_step, steering_step
+                )
+                live = ~(crashed | self._ghost).all(0) if model.stops_at_done else None
+            elif model.stops_at_done:
+                live = ~crashed.any(dim=0)
             model.advance(acceleration_step, steering_step, live)
-            crashed.logical_or_(model.crashed(substep))
+            now = model.crashed(substep)
+            crashed.logical_or_(now.logical_and_(~self._ghost) if self.ghost_crashes else now)
         s.t += 1
         forward_speed = s.speed[:n_agents] * torch.cos(s.heading[:n_agents])
         speed_reward = (forward_speed / cfg.max_speed).clamp_(0.0, 1.0).sub_(1.0)
         reward_vehicle = speed_reward.masked_fill_(crashed, cfg.crash_penalty)
-        any_crash = crashed.any(dim=0)
+        if self.ghost_crashes:  # the copy goes on until every learning vehicle has crashed
+            self._freeze_ghosts(crashed, None, None)
+            self._ghost.logical_or_(crashed)
+            any_crash = self._ghost.all(dim=0)
+        else:
+            any_crash = crashed.any(dim=0)
         truncated = (s.t >= cfg.episode_length) & ~any_crash
         model.update_obstacles()
 
@@ -577,6 +593,7 @@ class HighwayEnv(BatchedEnv):
             truncated=truncated,
             next_role=next_role.T.contiguous(),
             info={"crashed": crashed.gather(0, roles_at_t).T.contiguous()},
+            ended=done if self.ghost_crashes else None,
         )
 
     # ---------------------------------------------------------------------- state and stats
@@ -634,6 +651,39 @@ class HighwayEnv(BatchedEnv):
     def load_state_dict(self, state: dict[str, Any]) -> None:
         super().load_state_dict(state)
         self.set_state(**state["highway"])
+        self._ghost.zero_()
+
+    supports_ghost_crashes = True
+
+    def ghosts(self) -> Tensor | None:
+        """``[A, B]`` bool: learning vehicles that crashed in this episode and stand as ghosts
+        (``ghost_crashes``), which the obstacles ignore; None where there are none."""
+        return self._ghost if self.ghost_crashes and bool(self._ghost.any()) else None
+
+    def _freeze_ghosts(
+        self, crashed: Tensor, acceleration_step: Tensor | None, steering_step: Tensor | None
+    ) -> tuple[Tensor | None, Tensor | None]:
+        """Ghosts, and vehicles that crashed earlier in this step, stand: no speed, controls or
+        control rates (returned masked)."""
+        frozen = crashed | self._ghost
+        if not bool(frozen.any()):
+            return acceleration_step, steering_step
+        s = self._sim
+        s.speed[: self.n_agents].masked_fill_(frozen, 0.0)
+        s.acceleration.masked_fill_(frozen, 0.0)
+        s.steering.masked_fill_(frozen, 0.0)
+        if acceleration_step is None or steering_step is None:
+            return acceleration_step, steering_step
+        return acceleration_step.masked_fill(frozen, 0.0), steering_step.masked_fill(frozen, 0.0)
+
+    def collision_pairs(self) -> Tensor:
+        """``[A, V, 1]`` or ``[A, V, B]`` bool: the (learning vehicle, vehicle) pairs the motion
+        models test for collisions: every other vehicle, ghosts excepted (``ghost_crashes``)."""
+        if self.ghosts() is None:
+            return self._not_self
+        ghost = torch.zeros(self.n_vehicles, self.num_envs, dtype=torch.bool, device=self.device)
+        ghost[: self.n_agents] = self._ghost
+        return self._not_self & ~ghost[None] & ~self._ghost[:, None]
 
     def tile_state(self, state: dict[str, Any], tiles: int) -> dict[str, Any]:
         highway = {

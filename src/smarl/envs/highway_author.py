@@ -249,10 +249,13 @@ class AuthorModel(MotionModel):
         env, author, s = self.env, self.cfg.author, self.env._sim
         n_agents, j, k, b = env.n_agents, self.slots, self.streams, env.num_envs
         x, learners_x = s.x[n_agents:], s.x[:n_agents]
+        ghosts = env.ghosts()  # (branch rollouts) crashed learners the obstacles ignore
+        last_x = learners_x if ghosts is None else learners_x.masked_fill(ghosts, math.inf)
+        lead_x = learners_x if ghosts is None else learners_x.masked_fill(ghosts, -math.inf)
         active, current = s.active, s.current
-        past_last = x < learners_x.amin(dim=0) - author.remove_behind_last
+        past_last = x < last_x.amin(dim=0) - author.remove_behind_last
         gone = active & ~current & past_last
-        due = current & (x < learners_x.amax(dim=0) - author.respawn_behind_leader)
+        due = current & (x < lead_x.amax(dim=0) - author.respawn_behind_leader)
         any_gone, any_due = torch.stack((gone.any(), due.any())).tolist()
         if not any_due:
             if any_gone:
@@ -272,7 +275,7 @@ class AuthorModel(MotionModel):
         free = ~active.view(j, k, b)
         has_free = free.any(dim=0)
         first_free = free.to(torch.uint8).argmax(dim=0)
-        distance = (x[None] - learners_x[:, None]).abs_().amin(dim=0)
+        distance = (x[None] - last_x[:, None]).abs_().amin(dim=0)
         distance.masked_fill_(~(active & ~current), -1.0)
         farthest = distance.view(j, k, b).argmax(dim=0)
         due_stream = due3.any(dim=0)
@@ -323,9 +326,12 @@ class AuthorModel(MotionModel):
         obstacles_x = s.x[n_agents:]
         nearest_gap = torch.full_like(obstacles_x, math.inf)
         ahead_speed = s.cruise_speed.clone()  # no learner ahead: the cruise speed
+        ghosts = self.env.ghosts()
         for learner in range(n_agents):
             gap = s.x[learner] - obstacles_x  # [O, B]: the learner is ahead if > 0
             closer = (lanes[learner] == self.slot_lane).logical_and_(gap > 0)
+            if ghosts is not None:
+                closer.logical_and_(~ghosts[learner])
             closer.logical_and_(gap < nearest_gap)
             nearest_gap = torch.where(closer, gap, nearest_gap)
             ahead_speed = torch.where(closer, s.speed[learner], ahead_speed)
@@ -337,7 +343,7 @@ class AuthorModel(MotionModel):
         env, s, n_agents = self.env, self.env._sim, self.env.n_agents
         near_x = (s.x[None] - s.x[:n_agents, None]).abs_().lt_(self.vehicle_length)
         near_y = (s.y[None] - s.y[:n_agents, None]).abs_().lt_(self.vehicle_width)
-        hit = near_x.logical_and_(near_y).logical_and_(env._not_self).any(dim=1)
+        hit = near_x.logical_and_(near_y).logical_and_(env.collision_pairs()).any(dim=1)
         if substep == 0 and not self.cfg.author.check_first_substep:
             hit.logical_and_(s.t != 0)
         return hit

@@ -216,7 +216,7 @@ class BicycleModel(MotionModel):
             self.half_length,
             self.half_width,
         )
-        hit = overlap.logical_and_(env._not_self).any(dim=1)
+        hit = overlap.logical_and_(env.collision_pairs()).any(dim=1)
         lateral_extent = torch.sin(heading_a).abs_().mul_(self.half_length)
         lateral_extent.add_(torch.cos(heading_a).abs_(), alpha=self.half_width)
         off_road = (y_a < lateral_extent).logical_or_(y_a > env.road_width - lateral_extent)
