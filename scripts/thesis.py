@@ -154,6 +154,7 @@ LABEL_KEYS = {
     "schedules": ["schedule.name"],
     "maddpg": ["algo.name"],
     "exact": ["algo.name", "algo.follower_norm"],
+    "compare": ["algo.name", "schedule.name", "schedule.alpha"],  # static groups by their alpha
 }
 WHAT = {
     "static": "SMARL with static alpha",
