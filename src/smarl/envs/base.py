@@ -195,10 +195,10 @@ class BatchedEnv(ABC):
     """Branch rollouts only (``smarl-improve``'s ``other_crash=ghost``): a crash ends no one's
     episode but the crashing vehicle's. Its role is ``terminated`` at that step; from then on
     the vehicle stands where it crashed as a ghost that collides with nothing (the others still
-    see it), and the copy's episode ends once
-    every learning vehicle has crashed (or at the time limit). So a role's return over a window
-    counts its own later crash where another role crashed first. Envs that implement it set
-    ``supports_ghost_crashes``; a :meth:`load_state_dict` clears the ghosts."""
+    see it), and the copy's episode ends once every learning vehicle has crashed (or at the
+    time limit). So a role's return over a window counts its own later crash where another
+    role crashed first. Envs that implement it set ``supports_ghost_crashes``; a
+    :meth:`load_state_dict` clears the ghosts."""
 
     def tile_state(self, state: dict[str, Any], tiles: int) -> dict[str, Any]:
         """``state`` (a :meth:`state_dict` of B copies) repeated ``tiles`` times, tile-major,

@@ -678,12 +678,13 @@ class HighwayEnv(BatchedEnv):
 
     def collision_pairs(self) -> Tensor:
         """``[A, V, 1]`` or ``[A, V, B]`` bool: the (learning vehicle, vehicle) pairs the motion
-        models test for collisions: every other vehicle, ghosts excepted (``ghost_crashes``)."""
+        models test for collisions: every other vehicle, ghosts excepted (``ghost_crashes``;
+        a ghost's own collisions are masked in :meth:`step`, off-road ones included)."""
         if self.ghosts() is None:
             return self._not_self
         ghost = torch.zeros(self.n_vehicles, self.num_envs, dtype=torch.bool, device=self.device)
         ghost[: self.n_agents] = self._ghost
-        return self._not_self & ~ghost[None] & ~self._ghost[:, None]
+        return self._not_self & ~ghost[None]
 
     def tile_state(self, state: dict[str, Any], tiles: int) -> dict[str, Any]:
         highway = {
