@@ -387,6 +387,10 @@ def test_cli_improves_a_trained_run_and_resumes(compose, tmp_path, monkeypatch) 
     summary = json.loads((run_dir / "whole" / "summary.json").read_text())
     assert summary["roles"] == ["leader", "follower_1"]
     assert (run_dir / "whole" / "step_2.pt").exists()
+    labels = torch.load(run_dir / "whole" / "labels_2.pt")  # step 2's DAgger data, per role
+    rows_2 = [int(r["labels"]) for r in whole if r["step"] == "2"]
+    assert [len(o) for o in labels["obs"]] == [rows_2[-1]] * 2
+    assert [g.shape[1] for g in labels["gains"]] == [2**2 + 1] * 2  # levels=2, and the base
 
     fits = {"n": 0}
     real_fit = smarl.improve.fit_head

@@ -35,7 +35,9 @@ real return, for any algorithm's run on an env whose state can be copied and res
 
 The folder ``<run>/<out>/`` receives ``rounds.csv`` (one row per fit: labels, loss, regret
 and the learner's greedy evaluation per role), ``step_<s>.pt`` (the learners of step s),
-``progress.pt`` (what a killed run resumes from, after every round) and ``summary.json``.
+``labels_<s>.pt`` (step s's DAgger data: per role the observations and the C gains, rounds in
+order, their counts in ``rounds.csv``), ``progress.pt`` (what a killed run resumes from, after
+every round) and ``summary.json``.
 This is beyond the thesis, which learns from one-step critics alone.
 """
 
@@ -509,6 +511,7 @@ def improve(run: str | Path, cfg: ImproveConfig, log: Callable[[str], None] = pr
             )
             torch.save(progress, progress_path)
         torch.save([h.state_dict() for h in heads], out / f"step_{step + 1}.pt")
+        torch.save(data, out / f"labels_{step + 1}.pt")  # for offline probes of the fits
         progress["done_steps"].append([h.state_dict() for h in heads])
         progress.update(
             step=step + 1, round=-1, data=None, heads=None, generator=generator.get_state()
