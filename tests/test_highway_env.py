@@ -36,6 +36,15 @@ def test_spec_is_role_based_with_one_level_per_role() -> None:
     assert make_env(crash_penalty=-10.0).spec.reward_bounds == (-10.0, 0.0)
 
 
+def test_entity_block_names_the_seen_vehicles() -> None:
+    """Others, then observed obstacles, 4 relative features each, from column OTHERS_DX."""
+    env = make_env(4, n_agents=3, n_obstacles=4, n_observed_obstacles=2)
+    assert env.spec.entity_block == (OTHERS_DX, 2 + 2, 4)
+    with_heading = make_env(n_obstacles=1, n_observed_obstacles=1, observe_heading=True)
+    assert with_heading.spec.entity_block == (7, 1 + 1, 4)
+    assert make_env(n_agents=1, n_obstacles=0, n_observed_obstacles=0).spec.entity_block is None
+
+
 def test_overtake_swaps_roles() -> None:
     """Vehicle 1 leads; vehicle 0, faster, overtakes it in another lane during the step."""
     env = make_env(n_obstacles=0, n_observed_obstacles=0)

@@ -10,19 +10,21 @@ from typing import Any
 
 import pytest
 import torch
-from torch import Tensor
+from torch import Tensor, nn
 
 from smarl.config import ConfigError
 from smarl.envs.base import BatchedEnv, EnvSpec, Step
 from smarl.improve import (
     BASE,
     ChoicePolicy,
+    EntityHead,
     ImproveConfig,
     RolloutLabeller,
     action_grid,
     choice_head,
     fit_head,
     follow_vehicles,
+    learner_heads,
     main,
     parse_args,
     pick,
@@ -409,6 +411,10 @@ def test_cli_improves_a_trained_run_and_resumes(compose, tmp_path, monkeypatch) 
     assert list(csv.DictReader((run_dir / "stopped" / "rounds.csv").open())) == whole
     with pytest.raises(SystemExit, match="holds a run with other settings"):
         main([*args, "rounds=2", "steps=2", "out=stopped"])
+    # Entity heads on the highway's seen vehicles: two steps, so step 2 loads step 1's heads.
+    main([*args, "rounds=0", "steps=2", "head=entities", "out=entities"])
+    saved = torch.load(run_dir / "entities" / "step_1.pt")
+    assert all(any(key.startswith("encoder.") for key in state) for state in saved)
 
 
 @pytest.mark.parametrize("other_crash", ["ghost", "complete"])
@@ -453,3 +459,38 @@ def test_ghost_crashes_need_an_env_that_goes_on() -> None:
         RolloutLabeller(env, ChaseEnv, chase_policy(env), depth=0, cfg=config(other_crash="ghost"))
     with pytest.raises(ConfigError, match="other_crash must be"):
         config(other_crash="ignore")
+
+
+def test_entity_head_shares_one_encoder_across_the_entities() -> None:
+    """Two entities of 2 features from column 1 of a 6-column observation: the head's input
+    to its MLP is [column 0, code(entity 0), code(entity 1), column 5], one encoder for both."""
+    torch.manual_seed(0)
+    head = choice_head(6, 4, [8], entity_block=(1, 2, 2))
+    assert isinstance(head, EntityHead)
+    obs = torch.randn(5, 6)
+    code = head.encoder
+    expected = head.mlp(
+        torch.cat([obs[:, :1], code(obs[:, 1:3]), code(obs[:, 3:5]), obs[:, 5:]], 1)
+    )
+    torch.testing.assert_close(head(obs), expected)
+    assert head(obs).shape == (5, 4)
+    swapped = obs[:, [0, 3, 4, 1, 2, 5]]  # the entities' order still counts
+    assert not torch.allclose(head(swapped), head(obs))
+
+
+def test_entity_heads_need_an_env_with_an_entity_block() -> None:
+    spec = ChaseEnv(1).spec
+    assert spec.entity_block is None
+    assert all(isinstance(h, nn.Sequential) for h in learner_heads(spec, [4, 4], config()))
+    with pytest.raises(ConfigError, match="head=entities needs an env whose observation"):
+        learner_heads(spec, [4, 4], config(head="entities"))
+    with pytest.raises(ConfigError, match="head must be mlp or entities"):
+        config(head="cnn")
+    with pytest.raises(ValueError, match="entity_block .* does not fit"):
+        EnvSpec(
+            obs_dims=(3, 3),
+            act_dims=(1, 1),
+            levels=(0, 1),
+            episode_length=4,
+            entity_block=(1, 2, 2),
+        )

@@ -25,7 +25,8 @@ real return, for any algorithm's run on an env whose state can be copied and res
    role's crash does not end a branch: the crashed car stays as a ghost, so a role's own
    later crash counts (``other_crash``); a window that the time limit cuts short is completed
    at the role's last reward, as the learners bootstrap there (:meth:`RolloutLabeller.rollout`).
-3. **The learner** per role: an MLP of the role's observation that regresses all C gains
+3. **The learner** per role: an MLP of the role's observation (``head=entities``: one encoder
+   shared by the observation's entities first, :class:`EntityHead`) that regresses all C gains
    (clipped to +-``gain_clip``; cost-sensitive, so a crashing choice weighs more than a
    near-tie) and picks the best choice where it beats the base by ``margin``, else the base.
 4. **DAgger** (Ross et al. 2011). Round 0 drives by the rollout labels; every later round drives
@@ -56,7 +57,7 @@ from torch import Tensor, nn
 
 from smarl.algos.base import Algorithm
 from smarl.config import ConfigError
-from smarl.envs.base import BatchedEnv
+from smarl.envs.base import BatchedEnv, EnvSpec
 
 USAGE = "usage: smarl-improve <run folder or checkpoint> [KEY=VALUE ...] (keys: ImproveConfig)"
 
@@ -78,6 +79,11 @@ class ImproveConfig:
     batch_size: int = 512
     lr: float = 1e-3
     hidden: list[int] = field(default_factory=lambda: [256, 256])
+    # The learner's network: "mlp" over the observation, or "entities": the env's entities
+    # (EnvSpec.entity_block, the highway's seen vehicles) each pass one shared encoder first
+    # (:class:`EntityHead`). On highway_easy's labels "entities" recovers 43% of the leader's
+    # gain on unseen states where the MLP recovers 19% (docs/highway.md).
+    head: str = "mlp"
     branch_stream: int = 7  # the branches' random stream is seeded stream + decision index
     # Where another role's crash would end a branch: "ghost" (the env goes on, the crashed car
     # a standing ghost that collides with nothing, so the role's own later crash counts) or
@@ -100,6 +106,8 @@ class ImproveConfig:
             raise ConfigError(f"levels must be >= 2, got {self.levels}")
         if self.other_crash not in ("ghost", "complete"):
             raise ConfigError(f"other_crash must be ghost or complete, got {self.other_crash!r}")
+        if self.head not in ("mlp", "entities"):
+            raise ConfigError(f"head must be mlp or entities, got {self.head!r}")
 
 
 BASE = -1  # a role's decision "follow the base policy" (choice index C - 1 in a learner's output)
@@ -114,8 +122,16 @@ def action_grid(act_dim: int, levels: int) -> Tensor:
     return torch.cartesian_prod(*([axis] * act_dim)).reshape(-1, act_dim)
 
 
-def choice_head(obs_dim: int, n_choices: int, hidden: Sequence[int]) -> nn.Sequential:
-    """The learner of one role: an MLP from its observation to every choice's gain."""
+def choice_head(
+    obs_dim: int,
+    n_choices: int,
+    hidden: Sequence[int],
+    entity_block: tuple[int, int, int] | None = None,
+) -> nn.Module:
+    """The learner of one role: an MLP from its observation to every choice's gain, or, given
+    the observation's ``entity_block``, an :class:`EntityHead`."""
+    if entity_block is not None:
+        return EntityHead(obs_dim, n_choices, hidden, entity_block)
     layers: list[nn.Module] = []
     width = obs_dim
     for h in hidden:
@@ -123,6 +139,41 @@ def choice_head(obs_dim: int, n_choices: int, hidden: Sequence[int]) -> nn.Seque
         width = h
     layers.append(nn.Linear(width, n_choices))
     return nn.Sequential(*layers)
+
+
+ENTITY_ENCODER = (64, 32)  # the shared encoder's layers; its last is each entity's code
+
+
+class EntityHead(nn.Module):
+    """A learner whose observation holds ``count`` entities of ``width`` features from
+    ``offset`` (``EnvSpec.entity_block``): one encoder, shared by all entities, maps each to a
+    code, and an MLP maps the rest of the observation with the codes, in entity order, to the
+    gains. What it learns of one entity (a gap, a closing speed) holds for the others; the
+    codes stay in order, so which lane an obstacle is in still counts."""
+
+    def __init__(
+        self,
+        obs_dim: int,
+        n_choices: int,
+        hidden: Sequence[int],
+        entity_block: tuple[int, int, int],
+    ) -> None:
+        super().__init__()
+        self.offset, self.count, self.width = entity_block
+        layers: list[nn.Module] = []
+        width = self.width
+        for h in ENTITY_ENCODER:
+            layers += [nn.Linear(width, h), nn.ReLU()]
+            width = h
+        self.encoder = nn.Sequential(*layers)
+        rest = obs_dim - self.count * self.width
+        self.mlp = choice_head(rest + self.count * width, n_choices, hidden)
+
+    def forward(self, obs: Tensor) -> Tensor:
+        end = self.offset + self.count * self.width
+        entities = obs[:, self.offset : end].reshape(len(obs), self.count, self.width)
+        codes = self.encoder(entities).flatten(1)
+        return self.mlp(torch.cat([obs[:, : self.offset], codes, obs[:, end:]], dim=1))
 
 
 def pick(gains: Tensor, margin: float, base: Tensor | None = None) -> Tensor:
@@ -426,6 +477,7 @@ def improve(run: str | Path, cfg: ImproveConfig, log: Callable[[str], None] = pr
     out.mkdir(parents=True, exist_ok=True)
     grids = [action_grid(d, cfg.levels) for d in spec.act_dims]
     n_choices = [g.shape[0] + 1 for g in grids]
+    learner_heads(spec, n_choices, cfg)  # a head this env cannot take fails here, not later
     actor = lambda obs: algo.act(obs, explore=False)  # noqa: E731
     policy = ChoicePolicy(actor, grids, cfg.decision_interval, cfg.margin)
     generator = torch.Generator().manual_seed(cfg.seed)
@@ -438,7 +490,7 @@ def improve(run: str | Path, cfg: ImproveConfig, log: Callable[[str], None] = pr
         generator.set_state(progress["generator"])
         log(f"resuming {out}: step {progress['step']}, after round {progress['round']}")
     for saved in progress["done_steps"]:
-        policy.steps.append(_heads(spec.obs_dims, n_choices, cfg, saved))
+        policy.steps.append(learner_heads(spec, n_choices, cfg, saved))
 
     def evaluate(tag: str) -> dict[str, Any]:
         results = [run_episode(env, policy, 10_000 + e) for e in range(cfg.eval_episodes)]
@@ -461,7 +513,7 @@ def improve(run: str | Path, cfg: ImproveConfig, log: Callable[[str], None] = pr
     for step in range(len(progress["done_steps"]), cfg.steps):
         depth = len(policy.steps)
         labeller = RolloutLabeller(env, lambda n: make_env(run_cfg, n), policy, depth, cfg)
-        heads = _heads(spec.obs_dims, n_choices, cfg, progress.get("heads"))
+        heads = learner_heads(spec, n_choices, cfg, progress.get("heads"))
         policy.steps.append(heads)
         data = progress.get("data") or {
             "obs": [None] * spec.n_roles,
@@ -527,10 +579,18 @@ def improve(run: str | Path, cfg: ImproveConfig, log: Callable[[str], None] = pr
     return summary
 
 
-def _heads(
-    obs_dims: Sequence[int], n_choices: Sequence[int], cfg: ImproveConfig, saved: Any = None
+def learner_heads(
+    spec: EnvSpec, n_choices: Sequence[int], cfg: ImproveConfig, saved: Any = None
 ) -> list[nn.Module]:
-    heads = [choice_head(o, c, cfg.hidden) for o, c in zip(obs_dims, n_choices, strict=True)]
+    """One learner per role (``cfg.head``, ``cfg.hidden``), loaded from ``saved`` if given."""
+    if cfg.head == "entities" and spec.entity_block is None:
+        raise ConfigError(
+            "head=entities needs an env whose observation has an entity block "
+            "(EnvSpec.entity_block, e.g. the highway's); this env's has none: use head=mlp"
+        )
+    block = spec.entity_block if cfg.head == "entities" else None
+    pairs = zip(spec.obs_dims, n_choices, strict=True)
+    heads = [choice_head(o, c, cfg.hidden, block) for o, c in pairs]
     for head, state in zip(heads, saved or [], strict=False):
         head.load_state_dict(state)
     return heads

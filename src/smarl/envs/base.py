@@ -57,6 +57,10 @@ class EnvSpec:
         reward_bounds: ``(lowest, highest)`` reward any role can get in one step, if the env
             knows them (``algo.critic.bound_bootstrap`` derives value bounds from them);
             None = unknown.
+        entity_block: ``(offset, count, width)`` if every role's observation holds ``count``
+            entities of ``width`` features each from ``offset`` on, in the same layout (the
+            highway's seen vehicles), so that a network may share one encoder across them
+            (``smarl-improve head=entities``); None = no such block.
     """
 
     obs_dims: tuple[int, ...]
@@ -67,6 +71,7 @@ class EnvSpec:
     role_based: bool = False
     names: tuple[str, ...] = ()
     reward_bounds: tuple[float, float] | None = None
+    entity_block: tuple[int, int, int] | None = None
 
     def __post_init__(self) -> None:
         n = len(self.obs_dims)
@@ -83,6 +88,13 @@ class EnvSpec:
             raise ValueError("EnvSpec: teams and names need one entry per role")
         if self.role_based and (len(set(self.obs_dims)) > 1 or len(set(self.act_dims)) > 1):
             raise ValueError("EnvSpec: a role-based env needs equal obs/act sizes for all roles")
+        if self.entity_block is not None:
+            offset, count, width = self.entity_block
+            if offset < 0 or count < 1 or width < 1 or offset + count * width > min(self.obs_dims):
+                raise ValueError(
+                    f"EnvSpec: entity_block {self.entity_block} does not fit in every role's "
+                    f"observation (obs_dims {self.obs_dims})"
+                )
 
     @property
     def n_roles(self) -> int:

@@ -302,9 +302,8 @@ class HighwayEnv(BatchedEnv):
             self._lane_runs = lane_runs(self.model.obstacle_lanes(), self.n_observed_obstacles)
             self._slot_index = (torch.arange(self.n_slots, device=dev) + n_agents)[:, None]
         self.own_features = self.OWN_FEATURES + int(cfg.observe_heading)
-        obs_dim = self.own_features + self.RELATIVE_FEATURES * (
-            n_agents - 1 + self.n_observed_obstacles
-        )
+        seen = n_agents - 1 + self.n_observed_obstacles
+        obs_dim = self.own_features + self.RELATIVE_FEATURES * seen
         obs_dim += self.LEADER_FEATURES * int(self.observe_leader_controls)
         self.spec = EnvSpec(
             obs_dims=(obs_dim,) * n_agents,
@@ -315,6 +314,8 @@ class HighwayEnv(BatchedEnv):
             names=("leader",) + tuple(f"follower_{k}" for k in range(1, n_agents)),
             # speed rewards in [-1, 0], a crash gives crash_penalty instead
             reward_bounds=(min(-1.0, cfg.crash_penalty), max(0.0, cfg.crash_penalty)),
+            # the seen vehicles (other learners, then observed obstacles), 4 relative features each
+            entity_block=(self.own_features, seen, self.RELATIVE_FEATURES) if seen else None,
         )
         # The k-th other learning vehicle of p in role order holds role k + (k >= p's role).
         self._other_slot = torch.arange(n_agents - 1, device=dev)[None, :, None]
