@@ -7,13 +7,10 @@ and behind) and lateral gaps, or with random Fourier features (Tancik et al. 202
     python scripts/trials/head_features.py /work/hw/easy_maddpg_s0/probe_labels2 1
 """
 
-import csv
 import sys
 
 import torch
-from target_transform import fit, scores
-
-from smarl.improve import ImproveConfig
+from target_transform import fit, load_step, scores
 
 OWN, SEEN, PER = 6, 4, 4  # highway_easy's layout: own features, seen vehicles, 4 features each
 
@@ -40,9 +37,7 @@ def fourier(scale, n=128, seed=0):
 
 
 def main(folder, step):
-    rows = csv.DictReader(open(f"{folder}/rounds.csv"))
-    counts = [int(r["labels"]) for r in rows if r["step"] == step]
-    data, margin = torch.load(f"{folder}/labels_{step}.pt"), ImproveConfig().margin
+    data, counts, margin = load_step(folder, step)
     train, val = torch.arange(counts[-2]), torch.arange(counts[-2], counts[-1])
     inputs = {
         "observation": lambda o: o,

@@ -6,19 +6,14 @@ and 7 and all rounds but the last) and scores each on the last round's states.
     python scripts/trials/heldout_size.py /work/hw/easy_maddpg_s0/improve_clip250_r16 1
 """
 
-import csv
 import sys
 
 import torch
-from target_transform import fit, scores
-
-from smarl.improve import ImproveConfig
+from target_transform import fit, load_step, scores
 
 
 def main(folder, step):
-    rows = csv.DictReader(open(f"{folder}/rounds.csv"))
-    counts = [int(r["labels"]) for r in rows if r["step"] == step]
-    data, margin = torch.load(f"{folder}/labels_{step}.pt"), ImproveConfig().margin
+    data, counts, margin = load_step(folder, step)
     val = torch.arange(counts[-2], counts[-1])
     sizes = sorted({counts[min(3, len(counts) - 2)], counts[min(7, len(counts) - 2)], counts[-2]})
     for n_train in sizes:

@@ -8,15 +8,14 @@ plain 2 x 256 head.
     python scripts/trials/lane_shared.py /work/hw/easy_maddpg_s0/probe_labels2 1
 """
 
-import csv
 import sys
 
 import torch
 from head_features import OWN, PER, SEEN
-from target_transform import scores
+from target_transform import fit, load_step, scores
 from torch import nn
 
-from smarl.improve import ImproveConfig, choice_head
+from smarl.improve import choice_head
 
 
 class SharedSeen(nn.Module):
@@ -31,22 +30,8 @@ class SharedSeen(nn.Module):
         return self.head(torch.cat([obs[:, :OWN], codes, obs[:, OWN + SEEN * PER :]], dim=1))
 
 
-def fit(head, obs, target, seed=0, steps=6000, batch=512, lr=1e-3):
-    g = torch.Generator().manual_seed(seed)
-    opt = torch.optim.Adam(head.parameters(), lr=lr)
-    for _ in range(steps):
-        idx = torch.randint(len(obs), (batch,), generator=g)
-        loss = (head(obs[idx]) - target[idx]).pow(2).mean()
-        opt.zero_grad()
-        loss.backward()
-        opt.step()
-    return head
-
-
 def main(folder, step):
-    rows = csv.DictReader(open(f"{folder}/rounds.csv"))
-    counts = [int(r["labels"]) for r in rows if r["step"] == step]
-    data, margin = torch.load(f"{folder}/labels_{step}.pt"), ImproveConfig().margin
+    data, counts, margin = load_step(folder, step)
     train, val = torch.arange(counts[-2]), torch.arange(counts[-2], counts[-1])
     for k, name in enumerate(("leader", "follower")):
         obs, gains = data["obs"][k], data["gains"][k]
@@ -56,7 +41,7 @@ def main(folder, step):
             ("shared encoder", lambda d=d, c=c: SharedSeen(d, c)),
         ):
             torch.manual_seed(0)
-            head = fit(make(), obs[train], target)
+            head = fit(obs[train], target, 0, head=make())
             with torch.no_grad():
                 r, m, _ = scores(head(obs[val]), gains[val], margin)
             print(f"{name} {label}: held-out regret {r:.2f}, crash-miss {m:.3f}", flush=True)

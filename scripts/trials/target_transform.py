@@ -45,10 +45,20 @@ def scores(pred, gains, margin):
     return float(regret.mean()), float(miss), float((mine != -1).float().mean())
 
 
-def fit(obs, target, seed, steps=6000, batch=512, lr=1e-3):
+def load_step(folder, step):
+    """A finished step's DAgger data (labels_<step>.pt), its label count after every round
+    (rounds.csv) and smarl-improve's default margin."""
+    rows = csv.DictReader(open(f"{folder}/rounds.csv"))
+    counts = [int(r["labels"]) for r in rows if r["step"] == step]
+    return torch.load(f"{folder}/labels_{step}.pt"), counts, ImproveConfig().margin
+
+
+def fit(obs, target, seed, steps=6000, batch=512, lr=1e-3, head=None):
+    """Regress ``target`` by MSE (smarl-improve's fit); a 2 x 256 head unless given."""
     g = torch.Generator().manual_seed(seed)
-    torch.manual_seed(seed)
-    head = choice_head(obs.shape[1], target.shape[1], [256, 256])
+    if head is None:
+        torch.manual_seed(seed)
+        head = choice_head(obs.shape[1], target.shape[1], [256, 256])
     opt = torch.optim.Adam(head.parameters(), lr=lr)
     for _ in range(steps):
         idx = torch.randint(len(obs), (batch,), generator=g)
@@ -66,9 +76,7 @@ def ensemble(obs, target, members=5):
 
 
 def main(folder, step, seeds=2, only=None):
-    rows = csv.DictReader(open(f"{folder}/rounds.csv"))
-    counts = [int(r["labels"]) for r in rows if r["step"] == step]
-    data, margin = torch.load(f"{folder}/labels_{step}.pt"), ImproveConfig().margin
+    data, counts, margin = load_step(folder, step)
     train, val = torch.arange(counts[-2]), torch.arange(counts[-2], counts[-1])
     print(f"labels per round {counts}; train {len(train)}, validate {len(val)}")
     for k, name in enumerate(("leader", "follower")):
