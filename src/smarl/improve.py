@@ -132,13 +132,17 @@ def choice_head(
     the observation's ``entity_block``, an :class:`EntityHead`."""
     if entity_block is not None:
         return EntityHead(obs_dim, n_choices, hidden, entity_block)
+    layers, width = _relu_layers(obs_dim, hidden)
+    return nn.Sequential(*layers, nn.Linear(width, n_choices))
+
+
+def _relu_layers(width: int, hidden: Sequence[int]) -> tuple[list[nn.Module], int]:
+    """Linear + ReLU layers from ``width`` through ``hidden``, and the last width."""
     layers: list[nn.Module] = []
-    width = obs_dim
     for h in hidden:
         layers += [nn.Linear(width, h), nn.ReLU()]
         width = h
-    layers.append(nn.Linear(width, n_choices))
-    return nn.Sequential(*layers)
+    return layers, width
 
 
 ENTITY_ENCODER = (64, 32)  # the shared encoder's layers; its last is each entity's code
@@ -160,11 +164,7 @@ class EntityHead(nn.Module):
     ) -> None:
         super().__init__()
         self.offset, self.count, self.width = entity_block
-        layers: list[nn.Module] = []
-        width = self.width
-        for h in ENTITY_ENCODER:
-            layers += [nn.Linear(width, h), nn.ReLU()]
-            width = h
+        layers, width = _relu_layers(self.width, ENTITY_ENCODER)
         self.encoder = nn.Sequential(*layers)
         rest = obs_dim - self.count * self.width
         self.mlp = choice_head(rest + self.count * width, n_choices, hidden)
