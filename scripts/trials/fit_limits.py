@@ -1,0 +1,70 @@
+"""Issue 33 probe: do the learners fail to fit their labels, or to generalise from them?
+
+On a finished step's DAgger data (labels_<step>.pt), entity heads as smarl-improve fits them
+(2 x 256, 6000 Adam steps of 512), each role's regret per decision (the label pick's gain
+minus the fit's pick's) on the labels it was fitted on (in-sample) and on labels it was not:
+
+- next round: fitted on every round but the last, scored on the last round's states (the
+  states the previous learner drove into: what DAgger meets);
+- random: the same sizes, split at random (no shift between the two sets);
+- small: the first 3000 labels, in-sample only (can the head memorise them at all?);
+- long: next round with 4x the Adam steps.
+
+Targets: the gains clipped to +-250 (smarl-improve's gain_clip=250) or symlog.
+
+    python scripts/trials/fit_limits.py /work/hw/easy_maddpg_s0/entities_h16 2 [splits]
+"""
+
+import sys
+import time
+
+import torch
+from target_transform import fit, load_step, scores, symexp, symlog
+
+from smarl.improve import choice_head
+
+torch.set_num_threads(1)
+ENTITIES = (6, 4, 4)  # highway_easy: own features, then 4 seen vehicles of 4 features
+TARGETS = {"clip250": (lambda g: g.clamp(-250, 250), lambda y: y), "symlog": (symlog, symexp)}
+
+
+def main(folder, step, splits):
+    data, counts, margin = load_step(folder, step)
+    n, n_train = counts[-1], counts[-2]
+    shuffled = torch.randperm(n, generator=torch.Generator().manual_seed(0))
+    cases = {
+        "next round": (torch.arange(n_train), torch.arange(n_train, n), 6000),
+        "random": (shuffled[:n_train], shuffled[n_train:], 6000),
+        "small": (torch.arange(3000), None, 6000),
+        "long": (torch.arange(n_train), torch.arange(n_train, n), 24000),
+    }
+    for k, role in enumerate(("leader", "follower")):
+        obs, gains = data["obs"][k], data["gains"][k]
+        for case in splits:
+            train, val, steps = cases[case]
+            base = [
+                scores(torch.zeros_like(gains[s]), gains[s], margin)[0]
+                for s in (train, val)
+                if s is not None
+            ]
+            print(f"{role}, {case}: base regret in-sample / held-out {base}", flush=True)
+            for name, (forward, inverse) in TARGETS.items():
+                t = time.time()
+                torch.manual_seed(0)
+                head = choice_head(obs.shape[1], gains.shape[1], [256, 256], ENTITIES)
+                fit(obs[train], forward(gains[train]), 0, steps=steps, head=head)
+                with torch.no_grad():
+                    own = scores(inverse(head(obs[train])), gains[train], margin)[0]
+                    held = (
+                        ""
+                        if val is None
+                        else (
+                            f"; held-out {scores(inverse(head(obs[val])), gains[val], margin)[0]:.2f}"
+                        )
+                    )
+                print(f"  {name}: in-sample {own:.2f}{held} ({time.time() - t:.0f} s)", flush=True)
+
+
+if __name__ == "__main__":
+    chosen = sys.argv[3].split(",") if len(sys.argv) > 3 else ["next round", "random", "small"]
+    main(sys.argv[1], sys.argv[2], chosen)
