@@ -8,7 +8,8 @@ minus the fit's pick's) on the labels it was fitted on (in-sample) and on labels
   states the previous learner drove into: what DAgger meets);
 - random: the same sizes, split at random (no shift between the two sets);
 - small: the first 3000 labels, in-sample only (can the head memorise them at all?);
-- long: next round with 4x the Adam steps.
+- long: next round with 4x the Adam steps;
+- half, quarter: next round, fitted on the latest half / quarter of the training labels only.
 
 Targets: the gains clipped to +-250 (smarl-improve's gain_clip=250) or symlog.
 
@@ -37,6 +38,8 @@ def main(folder, step, splits):
         "random": (shuffled[:n_train], shuffled[n_train:], 6000),
         "small": (torch.arange(3000), None, 6000),
         "long": (torch.arange(n_train), torch.arange(n_train, n), 24000),
+        "half": (torch.arange(n_train - n_train // 2, n_train), torch.arange(n_train, n), 6000),
+        "quarter": (torch.arange(n_train - n_train // 4, n_train), torch.arange(n_train, n), 6000),
     }
     for k, role in enumerate(("leader", "follower")):
         obs, gains = data["obs"][k], data["gains"][k]
@@ -55,13 +58,10 @@ def main(folder, step, splits):
                 fit(obs[train], forward(gains[train]), 0, steps=steps, head=head)
                 with torch.no_grad():
                     own = scores(inverse(head(obs[train])), gains[train], margin)[0]
-                    held = (
-                        ""
-                        if val is None
-                        else (
-                            f"; held-out {scores(inverse(head(obs[val])), gains[val], margin)[0]:.2f}"
-                        )
-                    )
+                    held = ""
+                    if val is not None:
+                        regret = scores(inverse(head(obs[val])), gains[val], margin)[0]
+                        held = f"; held-out {regret:.2f}"
                 print(f"  {name}: in-sample {own:.2f}{held} ({time.time() - t:.0f} s)", flush=True)
 
 
