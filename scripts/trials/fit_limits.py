@@ -18,19 +18,20 @@ Targets: the gains clipped to +-250 (smarl-improve's gain_clip=250) or symlog.
 
 import sys
 import time
+from pathlib import Path
 
 import torch
 from target_transform import fit, load_step, scores, symexp, symlog
 
-from smarl.improve import choice_head
+from smarl.improve import choice_head, load_run
 
 torch.set_num_threads(1)
-ENTITIES = (6, 4, 4)  # highway_easy: own features, then 4 seen vehicles of 4 features
 TARGETS = {"clip250": (lambda g: g.clamp(-250, 250), lambda y: y), "symlog": (symlog, symexp)}
 
 
 def main(folder, step, splits):
     data, counts, margin = load_step(folder, step)
+    entities = load_run(Path(folder).parent, 1)[1].spec.entity_block  # the run's env's
     n, n_train = counts[-1], counts[-2]
     shuffled = torch.randperm(n, generator=torch.Generator().manual_seed(0))
     cases = {
@@ -41,7 +42,7 @@ def main(folder, step, splits):
         "half": (torch.arange(n_train - n_train // 2, n_train), torch.arange(n_train, n), 6000),
         "quarter": (torch.arange(n_train - n_train // 4, n_train), torch.arange(n_train, n), 6000),
     }
-    for k, role in enumerate(("leader", "follower")):
+    for k, role in enumerate(["leader", "follower"][: len(data["obs"])]):
         obs, gains = data["obs"][k], data["gains"][k]
         for case in splits:
             train, val, steps = cases[case]
@@ -54,7 +55,7 @@ def main(folder, step, splits):
             for name, (forward, inverse) in TARGETS.items():
                 t = time.time()
                 torch.manual_seed(0)
-                head = choice_head(obs.shape[1], gains.shape[1], [256, 256], ENTITIES)
+                head = choice_head(obs.shape[1], gains.shape[1], [256, 256], entities)
                 fit(obs[train], forward(gains[train]), 0, steps=steps, head=head)
                 with torch.no_grad():
                     own = scores(inverse(head(obs[train])), gains[train], margin)[0]
