@@ -1,26 +1,33 @@
-"""Issue 33 probe: continue a finished smarl-improve step with more DAgger rounds.
+"""Issue 33 probe: continue a finished two-step smarl-improve run's step 2 with more DAgger rounds.
 
-Copies <run>/entities_h16's state to <run>/entities_h16_r12 as if its step 2 had stopped after
-round 6 of 12 (its labels and heads kept), so that `smarl-improve <run> steps=2 rounds=12
-head=entities horizon=16 gain_clip=250 out=entities_h16_r12` runs rounds 7-12 only.
+Copies <run>/<src>'s state to <run>/<src>_r<rounds> as if its step 2 had stopped after its own
+rounds of <rounds> (its labels and heads kept), so that
 
-    python scripts/trials/extend_rounds.py   (paths below: MADDPG s0 on highway_easy)
+    smarl-improve <run> steps=2 rounds=<rounds> <the run's keys> out=<src>_r<rounds>
+
+runs only the rounds after the source's (step 1 stays the source's: its learners and labels).
+
+    python scripts/trials/extend_rounds.py /work/hw/easy_maddpg_s0 entities_h16 12
 """
 
 import os
 import shutil
+import sys
 
 import torch
 
-src = "/work/hw/easy_maddpg_s0/entities_h16"
-dst = "/work/hw/easy_maddpg_s0/entities_h16_r12"
+run, src_name, rounds = sys.argv[1], sys.argv[2], int(sys.argv[3])
+src, dst_name = f"{run}/{src_name}", f"{src_name}_r{rounds}"
+dst = f"{run}/{dst_name}"
 os.makedirs(dst, exist_ok=True)
 progress = torch.load(f"{src}/progress.pt", weights_only=False)
 assert len(progress["done_steps"]) == 2, "expects a finished two-step run"
+done_rounds = progress["config"]["rounds"]
+assert rounds > done_rounds, f"the source ran {done_rounds} rounds already"
 step2 = progress["done_steps"].pop()
-progress["config"].update(rounds=12, out="entities_h16_r12")
-progress.update(step=1, round=6, data=torch.load(f"{src}/labels_2.pt"), heads=step2)
+progress["config"].update(rounds=rounds, out=dst_name)
+progress.update(step=1, round=done_rounds, data=torch.load(f"{src}/labels_2.pt"), heads=step2)
 torch.save(progress, f"{dst}/progress.pt")
 for name in ("rounds.csv", "step_1.pt", "labels_1.pt"):
     shutil.copy(f"{src}/{name}", dst)
-print("continue with rounds=12 out=entities_h16_r12 from round", progress["round"])
+print(f"continue with rounds={rounds} out={dst_name} from round {done_rounds}")
