@@ -111,7 +111,13 @@ def chase_policy(env: ChaseEnv, margin: float = 0.1) -> ChoicePolicy:
 
 def config(**changes) -> ImproveConfig:
     """The toy envs end an episode at any crash (no ghosts): ``other_crash=complete``."""
-    defaults = {"decision_interval": K, "horizon": 4, "gamma": GAMMA, "other_crash": "complete"}
+    defaults = {
+        "decision_interval": K,
+        "horizon": 4,
+        "gamma": GAMMA,
+        "other_crash": "complete",
+        "head": "mlp",  # the toy envs have no entity block
+    }
     return ImproveConfig(**(defaults | changes))
 
 
@@ -411,10 +417,12 @@ def test_cli_improves_a_trained_run_and_resumes(compose, tmp_path, monkeypatch) 
     assert list(csv.DictReader((run_dir / "stopped" / "rounds.csv").open())) == whole
     with pytest.raises(SystemExit, match="holds a run with other settings"):
         main([*args, "rounds=2", "steps=2", "out=stopped"])
-    # Entity heads on the highway's seen vehicles: two steps, so step 2 loads step 1's heads.
-    main([*args, "rounds=0", "steps=2", "head=entities", "out=entities"])
-    saved = torch.load(run_dir / "entities" / "step_1.pt")
+    # The default heads are entity heads on the highway's seen vehicles; head=mlp is plain.
+    saved = torch.load(run_dir / "whole" / "step_1.pt")
     assert all(any(key.startswith("encoder.") for key in state) for state in saved)
+    main([*args, "rounds=0", "steps=2", "head=mlp", "out=mlp"])
+    saved = torch.load(run_dir / "mlp" / "step_1.pt")
+    assert not any(key.startswith("encoder.") for state in saved for key in state)
 
 
 @pytest.mark.parametrize("other_crash", ["ghost", "complete"])

@@ -69,11 +69,15 @@ class ImproveConfig:
     steps: int = 1  # steps of policy iteration, each improving on the last one's learner
     rounds: int = 8  # DAgger rounds per step after round 0 (the rollout policy's own)
     decision_interval: int = 8  # K: steps a choice is held
-    horizon: int = 40  # steps every role follows the base after the held choice
+    # steps every role follows the base after the held choice; 16 teaches as well as 40 on
+    # highway_easy (its rollout policy -61.0 against -64.3) at 40% of the cost (docs/highway.md)
+    horizon: int = 16
     levels: int = 3  # constant actions per action dimension, linspace(-1, 1, levels)
     margin: float = 0.5  # a choice replaces the base only where it gains more than this
     gamma: float = 0.99  # discount of the branch returns
-    gain_clip: float = 50.0  # the learner's regression targets are clipped to +-this
+    # the learner's regression targets are clipped to +-this; 250 keeps a crash's full cost
+    # (-250), which halves the follower's missed crashes against 50 at the same return
+    gain_clip: float = 250.0
     copies: int = 128  # env copies per episode (labels per decision state and role)
     fit_steps: int = 6000  # Adam steps per fit, on all labels so far
     batch_size: int = 512
@@ -82,8 +86,9 @@ class ImproveConfig:
     # The learner's network: "mlp" over the observation, or "entities": the env's entities
     # (EnvSpec.entity_block, the highway's seen vehicles) each pass one shared encoder first
     # (:class:`EntityHead`). On highway_easy's labels "entities" recovers 43% of the leader's
-    # gain on unseen states where the MLP recovers 19% (docs/highway.md).
-    head: str = "mlp"
+    # gain on unseen states where the MLP recovers 19%, and its step-1 learner drives -126.9
+    # where the MLP's -159.4 (docs/highway.md). Envs without an entity block need "mlp".
+    head: str = "entities"
     branch_stream: int = 7  # the branches' random stream is seeded stream + decision index
     # Where another role's crash would end a branch: "ghost" (the env goes on, the crashed car
     # a standing ghost that collides with nothing, so the role's own later crash counts) or
