@@ -198,11 +198,14 @@ def plot(env: str, group: str, runs: list[Any]) -> list[dict[str, Any]]:
 
 def select_best(runs: list[Any], rows: list[dict[str, Any]], label_keys: Any) -> list[Any]:
     """The runs (``smarl.plot.RunData``) in the table row group with the highest mean final
-    leader return, grouped as the plot grouped them (by ``label_keys`` too, so a group of one
-    subgroup, e.g. a schedules sweep with only linear finished, is found)."""
+    leader return among the groups with the most finished runs (a group still missing seeds
+    does not win on fewer of them), grouped as the plot grouped them (by ``label_keys`` too,
+    so a group of one subgroup, e.g. a schedules sweep with only linear finished, is found)."""
     from smarl.plot import make_groups
 
-    best = max((r for r in rows if r["level"] == 0), key=lambda r: r["final_mean"])["group"]
+    leaders = [r for r in rows if r["level"] == 0]
+    most = max(r["runs"] for r in leaders)
+    best = max((r for r in leaders if r["runs"] == most), key=lambda r: r["final_mean"])["group"]
     _, groups = make_groups(runs, label_keys)
     chosen = [run for g in groups if g.label == best for run in g.runs]
     if not chosen:

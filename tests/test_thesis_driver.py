@@ -162,8 +162,9 @@ def load_driver():
 
 
 def test_the_best_group_is_found_when_a_sweep_has_one_subgroup() -> None:
-    """compare/ takes the best static and the best scheduled group; a schedules sweep with only
-    linear finished is one subgroup, labelled by the group's label key (it was silently empty)."""
+    """compare/ takes the best static and the best scheduled group among those with the most
+    finished runs; a schedules sweep with only linear finished is one subgroup, labelled by the
+    group's label key (it was silently empty)."""
     from smarl.plot import RunData
 
     driver = load_driver()
@@ -173,14 +174,19 @@ def test_the_best_group_is_found_when_a_sweep_has_one_subgroup() -> None:
         return RunData(Path(name), config, ["leader"], [0])
 
     linear = [run("a", "linear", 1.0), run("b", "linear", 1.0)]
-    rows = [{"group": "schedule=linear", "level": 0, "final_mean": -1.0}]
+    rows = [{"group": "schedule=linear", "level": 0, "final_mean": -1.0, "runs": 2}]
     keys = driver.LABEL_KEYS["schedules"]
     assert driver.select_best(linear, rows, keys) == linear
 
     static = [run("c", "static", 0.0), run("d", "static", 0.5), run("e", "static", 0.5)]
     rows = [
-        {"group": "schedule.alpha=0.0", "level": 0, "final_mean": -3.0},
-        {"group": "schedule.alpha=0.5", "level": 0, "final_mean": -2.0},
-        {"group": "schedule.alpha=0.5", "level": 1, "final_mean": 9.0},  # followers do not count
+        {"group": "schedule.alpha=0.0", "level": 0, "final_mean": -3.0, "runs": 1},
+        {"group": "schedule.alpha=0.5", "level": 0, "final_mean": -2.0, "runs": 2},
+        {"group": "schedule.alpha=0.5", "level": 1, "final_mean": 9.0, "runs": 2},  # followers
     ]
     assert driver.select_best(static, rows, driver.LABEL_KEYS["static"]) == static[1:]
+    # a group still missing seeds does not win on fewer of them
+    rows[0]["final_mean"] = -1.0
+    assert driver.select_best(static, rows, driver.LABEL_KEYS["static"]) == static[1:]
+    rows[0]["runs"] = 2
+    assert driver.select_best(static, rows, driver.LABEL_KEYS["static"]) == static[:1]
