@@ -19,6 +19,7 @@ from smarl.improve import (
     ChoicePolicy,
     EntityHead,
     ImproveConfig,
+    MeanHead,
     RolloutLabeller,
     action_grid,
     choice_head,
@@ -417,6 +418,15 @@ def test_cli_improves_a_trained_run_and_resumes(compose, tmp_path, monkeypatch) 
     assert list(csv.DictReader((run_dir / "stopped" / "rounds.csv").open())) == whole
     with pytest.raises(SystemExit, match="holds a run with other settings"):
         main([*args, "rounds=2", "steps=2", "out=stopped"])
+    # A run saved before a key existed resumes with that key at its default.
+    progress = torch.load(run_dir / "stopped" / "progress.pt", weights_only=False)
+    del progress["config"]["ensemble"]
+    torch.save(progress, run_dir / "stopped" / "progress.pt")
+    main([*args, "rounds=1", "steps=2", "out=stopped"])
+    # ensemble=2: each role's learner is the mean of two heads, saved member by member.
+    main([*args, "rounds=0", "steps=1", "ensemble=2", "out=mean2"])
+    (saved,) = torch.load(run_dir / "mean2" / "step_1.pt")[:1]
+    assert {key.split(".")[1] for key in saved} == {"0", "1"}
     # The default heads are entity heads on the highway's seen vehicles; head=mlp is plain.
     saved = torch.load(run_dir / "whole" / "step_1.pt")
     assert all(any(key.startswith("encoder.") for key in state) for state in saved)
@@ -467,6 +477,33 @@ def test_ghost_crashes_need_an_env_that_goes_on() -> None:
         RolloutLabeller(env, ChaseEnv, chase_policy(env), depth=0, cfg=config(other_crash="ghost"))
     with pytest.raises(ConfigError, match="other_crash must be"):
         config(other_crash="ignore")
+
+
+def test_a_mean_head_averages_members_that_fit_head_fits_one_by_one() -> None:
+    torch.manual_seed(0)
+    obs = torch.randn(256, 3)
+    gains = torch.stack([obs[:, 0], -obs[:, 1], obs.sum(1), torch.zeros(256)], dim=1)
+    head = MeanHead([choice_head(3, 4, [16]) for _ in range(3)])
+    with torch.no_grad():
+        members = torch.stack([m(obs) for m in head.members])
+        assert torch.allclose(head(obs), members.mean(0))
+        before = [(m(obs) - gains).pow(2).mean() for m in head.members]
+    cfg = config(fit_steps=300, batch_size=64, lr=1e-2)
+    fit = fit_head(head, obs, gains, cfg, torch.Generator().manual_seed(0))
+    with torch.no_grad():
+        after = [(m(obs) - gains).pow(2).mean() for m in head.members]
+        assert not torch.allclose(head.members[0](obs), head.members[1](obs))
+    assert all(a < 0.1 * b for a, b in zip(after, before, strict=True))  # every member learnt
+    assert fit["agreement"] > 0.9
+    learners = learner_heads(ChaseEnv(1).spec, [4, 4], config(ensemble=3))
+    assert all(isinstance(h, MeanHead) and len(h.members) == 3 for h in learners)
+    # saved learners keep their own structure whatever the config says (a redone step's base)
+    saved = [learners[0].state_dict(), choice_head(3, 4, [256, 256]).state_dict()]
+    loaded = learner_heads(ChaseEnv(1).spec, [4, 4], config(), saved)
+    assert len(loaded[0].members) == 3 and not isinstance(loaded[1], MeanHead)
+    torch.testing.assert_close(loaded[0](obs), learners[0](obs))
+    with pytest.raises(ConfigError, match="ensemble must be >= 1"):
+        config(ensemble=0)
 
 
 def test_entity_head_shares_one_encoder_across_the_entities() -> None:

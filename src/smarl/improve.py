@@ -89,6 +89,11 @@ class ImproveConfig:
     # gain on unseen states where the MLP recovers 19%, and its step-1 learner drives -126.9
     # where the MLP's -159.4 (docs/highway.md). Envs without an entity block need "mlp".
     head: str = "entities"
+    # Heads per role, each fitted on all labels with its own initialisation and batches, their
+    # gains averaged (:class:`MeanHead`). One fit's held-out regret varies with its seed; on
+    # highway_easy's step-2 labels the mean of 3 heads reads 3.99 for the leader against one
+    # head's 4.40 (docs/highway.md), at 3x the fitting time.
+    ensemble: int = 1
     branch_stream: int = 7  # the branches' random stream is seeded stream + decision index
     # Where another role's crash would end a branch: "ghost" (the env goes on, the crashed car
     # a standing ghost that collides with nothing, so the role's own later crash counts) or
@@ -101,7 +106,8 @@ class ImproveConfig:
     out: str = "improve"  # the output folder, inside the run folder
 
     def __post_init__(self) -> None:
-        positive = ("steps", "decision_interval", "levels", "copies", "fit_steps", "batch_size")
+        positive = ("steps", "decision_interval", "levels", "copies", "ensemble")
+        positive += ("fit_steps", "batch_size")
         for name in positive:
             if getattr(self, name) < 1:
                 raise ConfigError(f"{name} must be >= 1, got {getattr(self, name)}")
@@ -179,6 +185,18 @@ class EntityHead(nn.Module):
         entities = obs[:, self.offset : end].reshape(len(obs), self.count, self.width)
         codes = self.encoder(entities).flatten(1)
         return self.mlp(torch.cat([obs[:, : self.offset], codes, obs[:, end:]], dim=1))
+
+
+class MeanHead(nn.Module):
+    """Several learners of one role whose predicted gains are averaged: the mean of
+    independent fits, whose errors partly cancel (:func:`fit_head` fits each member)."""
+
+    def __init__(self, members: Sequence[nn.Module]) -> None:
+        super().__init__()
+        self.members = nn.ModuleList(members)
+
+    def forward(self, obs: Tensor) -> Tensor:
+        return torch.stack([member(obs) for member in self.members]).mean(0)
 
 
 def pick(gains: Tensor, margin: float, base: Tensor | None = None) -> Tensor:
@@ -431,18 +449,23 @@ def run_episode(
 def fit_head(
     head: nn.Module, obs: Tensor, gains: Tensor, cfg: ImproveConfig, generator: torch.Generator
 ) -> dict[str, float]:
-    """Regress all C gains (clipped) by MSE; returns the final batch loss, the agreement with
-    the labels' own picks and the regret (label gain of the label's pick minus of the fit's)."""
-    opt = torch.optim.Adam(head.parameters(), lr=cfg.lr)
+    """Regress all C gains (clipped) by MSE, each member of a :class:`MeanHead` on its own
+    batches; returns the final batch loss (members' mean), the agreement with the labels' own
+    picks and the regret (label gain of the label's pick minus of the fit's)."""
     target = gains.clamp(-cfg.gain_clip, cfg.gain_clip)
-    loss = torch.zeros(())
-    for _ in range(cfg.fit_steps):
-        idx = torch.randint(len(obs), (cfg.batch_size,), generator=generator)
-        loss = (head(obs[idx]) - target[idx]).pow(2).mean()
-        opt.zero_grad()
-        loss.backward()
-        opt.step()
-    loss = loss.detach()
+    members = head.members if isinstance(head, MeanHead) else [head]
+    losses = []
+    for member in members:
+        opt = torch.optim.Adam(member.parameters(), lr=cfg.lr)
+        loss = torch.zeros(())
+        for _ in range(cfg.fit_steps):
+            idx = torch.randint(len(obs), (cfg.batch_size,), generator=generator)
+            loss = (member(obs[idx]) - target[idx]).pow(2).mean()
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+        losses.append(loss.detach())
+    loss = torch.stack(losses).mean()
     with torch.no_grad():
         labels, mine = pick(gains, cfg.margin), pick(head(obs), cfg.margin)
         column = lambda d: (d % gains.shape[1])[:, None]  # noqa: E731 (BASE -> the last column)
@@ -490,8 +513,10 @@ def improve(run: str | Path, cfg: ImproveConfig, log: Callable[[str], None] = pr
     progress: dict[str, Any] = {"config": asdict(cfg), "done_steps": [], "step": 0, "round": -1}
     if progress_path.exists():
         progress = torch.load(progress_path, weights_only=False)
-        if progress["config"] != asdict(cfg):
+        # a key added to ImproveConfig after the run was saved resumes at its default
+        if asdict(ImproveConfig()) | progress["config"] != asdict(cfg):
             raise ConfigError(f"{out} holds a run with other settings; use out=...")
+        progress["config"] = asdict(cfg)
         generator.set_state(progress["generator"])
         log(f"resuming {out}: step {progress['step']}, after round {progress['round']}")
     for saved in progress["done_steps"]:
@@ -587,18 +612,29 @@ def improve(run: str | Path, cfg: ImproveConfig, log: Callable[[str], None] = pr
 def learner_heads(
     spec: EnvSpec, n_choices: Sequence[int], cfg: ImproveConfig, saved: Any = None
 ) -> list[nn.Module]:
-    """One learner per role (``cfg.head``, ``cfg.hidden``), loaded from ``saved`` if given."""
+    """One learner per role (``cfg.head``, ``cfg.hidden``; a :class:`MeanHead` of
+    ``cfg.ensemble`` of them if more than one), or loaded from ``saved``, each state with its
+    own number of members (a step fitted with other settings, e.g. a redone step's base)."""
     if cfg.head == "entities" and spec.entity_block is None:
         raise ConfigError(
             "head=entities needs an env whose observation has an entity block "
             "(EnvSpec.entity_block, e.g. the highway's); this env's has none: use head=mlp"
         )
     block = spec.entity_block if cfg.head == "entities" else None
-    pairs = zip(spec.obs_dims, n_choices, strict=True)
-    heads = [choice_head(o, c, cfg.hidden, block) for o, c in pairs]
-    for head, state in zip(heads, saved or [], strict=False):
+    members = [cfg.ensemble] * spec.n_roles if saved is None else [_members(s) for s in saved]
+    heads = []
+    for o, c, m in zip(spec.obs_dims, n_choices, members, strict=True):
+        learners = [choice_head(o, c, cfg.hidden, block) for _ in range(m)]
+        heads.append(learners[0] if m == 1 else MeanHead(learners))
+    for head, state in zip(heads, saved or [], strict=False):  # saved: None or one per role
         head.load_state_dict(state)
     return heads
+
+
+def _members(state: dict[str, Tensor]) -> int:
+    """How many heads a saved learner's state holds (a :class:`MeanHead`'s ``members.<i>.``)."""
+    indices = {int(key.split(".")[1]) for key in state if key.startswith("members.")}
+    return len(indices) or 1
 
 
 def _row(names: Sequence[str], row: dict, result: dict) -> dict:
