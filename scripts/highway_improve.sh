@@ -1,15 +1,17 @@
 #!/usr/bin/env bash
 # Issue 33's ladder with smarl-improve (docs/highway.md): for each case and seed, train the
-# 200k base run at the highway preset if it is not there, improve it (two policy-iteration
-# steps, 8 DAgger rounds each; resumes from its progress.pt), and copy the small results
-# (rounds.csv, summary.json) to results/highway/improve/<case>_s<seed>/.
+# 200k base run at the highway preset if it is not there, improve it with the highway recipe
+# (two policy-iteration steps: 6 DAgger rounds of 128 copies, then 12 of 512, the strongest
+# settings measured; resumes from its progress.pt), and copy the small results (rounds.csv,
+# summary.json) to results/highway/improve/<case>_s<seed>_recipe/.
 #
 #   bash scripts/highway_improve.sh RUNS_DIR CASE SEED [CASE SEED ...] [-- KEY=VALUE ...]
 #   bash scripts/highway_improve.sh /work/hw easy_maddpg 0 easy_smarl 0
-#   bash scripts/highway_improve.sh /work/hw easy_maddpg 0 -- 'hidden=[512,512,512]' out=improve_512
+#   bash scripts/highway_improve.sh /work/hw easy_maddpg 0 -- ensemble=3 out=recipe_e3
 #
-# Keys after `--` go to smarl-improve (ImproveConfig). With `out=NAME` the results are read
-# from <run>/NAME and copied to results/highway/improve/<case>_s<seed>_NAME/.
+# Keys after `--` go to smarl-improve (ImproveConfig) and win over the recipe's. With
+# `out=NAME` the results are read from <run>/NAME and copied to
+# results/highway/improve/<case>_s<seed>_NAME/.
 #
 # Cases: rung1 (one car, three obstacles, MADDPG), two_lane (one car, two lanes, an obstacle
 # in each, MADDPG), pair_two_lane (two cars, two lanes, an obstacle in each, MADDPG),
@@ -27,12 +29,12 @@ cases=()
 while [ $# -gt 0 ] && [ "$1" != -- ]; do cases+=("$1"); shift; done
 [ $# -gt 0 ] && shift  # the --
 improve_keys=("$@")
-out_name=improve
+recipe=(steps=2 rounds=6,12 copies=128,512 out=recipe)
+out_name=recipe
 for key in "${improve_keys[@]}"; do
   case $key in out=*) out_name=${key#out=} ;; esac
 done
-suffix=""
-[ "$out_name" != improve ] && suffix=_$out_name
+suffix=_$out_name
 set -- "${cases[@]}"
 while [ $# -ge 2 ]; do
   name=$1 seed=$2
@@ -57,13 +59,13 @@ while [ $# -ge 2 ]; do
     .venv/bin/smarl-run "${args[@]}" seed="$seed" progress=false hydra.run.dir="$dir" \
       > "$dir.train.log" 2>&1
   fi
-  OMP_NUM_THREADS=1 .venv/bin/smarl-improve "$dir" steps=2 rounds=8 "${improve_keys[@]}" \
+  OMP_NUM_THREADS=1 .venv/bin/smarl-improve "$dir" "${recipe[@]}" "${improve_keys[@]}" \
     >> "$dir.$out_name.log" 2>&1
   out=results/highway/improve/${name}_s$seed$suffix
   mkdir -p "$out"
   cp "$dir/$out_name/rounds.csv" "$dir/$out_name/summary.json" "$out/"
   "$py" -c "import json; d = json.load(open('$dir/summary.json')); print(json.dumps(
     {'base_run': {'eval': d['eval'], 'env_steps': d['env_steps'], 'seed': d['seed']},
-     'command': 'smarl-run ${args[*]} seed=$seed; smarl-improve <run> steps=2 rounds=8 ${improve_keys[*]}'},
+     'command': 'smarl-run ${args[*]} seed=$seed; smarl-improve <run> ${recipe[*]} ${improve_keys[*]}'},
     indent=2))" > "$out/base_run.json"
 done

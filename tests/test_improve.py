@@ -359,7 +359,7 @@ def test_an_env_that_cannot_copy_its_state_is_refused(compose) -> None:
 def test_bad_arguments_fail_in_one_line(capsys) -> None:
     with pytest.raises(ConfigError, match="unknown argument 'colour=red'; keys: steps"):
         parse_args(["run", "colour=red"])
-    with pytest.raises(ConfigError, match="rounds takes a int"):
+    with pytest.raises(ConfigError, match=r"rounds takes an integer, or one per step \(6,12\)"):
         parse_args(["run", "rounds=many"])
     with pytest.raises(ConfigError, match="levels must be >= 2"):
         parse_args(["run", "levels=1"])
@@ -367,6 +367,17 @@ def test_bad_arguments_fail_in_one_line(capsys) -> None:
         main([])
     run, cfg = parse_args(["some/run", "hidden=[64,64]", "margin=0.25"])
     assert run == "some/run" and cfg.hidden == [64, 64] and cfg.margin == 0.25
+    # rounds and copies: one value for every step, or one per step
+    _, cfg = parse_args(["run", "steps=2", "rounds=6,12", "copies=[128,512]", "ensemble=1"])
+    assert (cfg.rounds, cfg.copies) == ([6, 12], [128, 512])
+    assert [cfg.at_step("copies", s) for s in (0, 1)] == [128, 512]
+    assert parse_args(["run", "steps=2", "copies=512"])[1].at_step("copies", 1) == 512
+    with pytest.raises(ConfigError, match=r"rounds=\[6, 12\] needs one entry per step \(steps=3\)"):
+        parse_args(["run", "steps=3", "rounds=6,12"])
+    with pytest.raises(ConfigError, match="copies must be >= 1, got 0"):
+        parse_args(["run", "steps=2", "copies=0,4"])
+    with pytest.raises(ConfigError, match="copies takes integers"):
+        parse_args(["run", "steps=2", "copies=4,many"])
 
 
 def test_cli_improves_a_trained_run_and_resumes(compose, tmp_path, monkeypatch) -> None:
@@ -423,6 +434,15 @@ def test_cli_improves_a_trained_run_and_resumes(compose, tmp_path, monkeypatch) 
     del progress["config"]["ensemble"]
     torch.save(progress, run_dir / "stopped" / "progress.pt")
     main([*args, "rounds=1", "steps=2", "out=stopped"])
+    # Per-step rounds and copies: step 2 runs 1 round on 8 copies, its fits evaluated on 8.
+    main([*args, "rounds=0,1", "steps=2", "copies=4,8", "out=per_step"])
+    rows = list(csv.DictReader((run_dir / "per_step" / "rounds.csv").open()))
+    assert [(r["step"], r["round"], float(r["episodes"])) for r in rows] == [
+        ("0", "-1", 4.0),
+        ("1", "0", 4.0),
+        ("2", "0", 8.0),
+        ("2", "1", 8.0),
+    ]
     # ensemble=2: each role's learner is the mean of two heads, saved member by member.
     main([*args, "rounds=0", "steps=1", "ensemble=2", "out=mean2"])
     (saved,) = torch.load(run_dir / "mean2" / "step_1.pt")[:1]

@@ -3,6 +3,7 @@
     smarl-improve outputs/runs/<run>                    # one improvement step, 8 DAgger rounds
     smarl-improve outputs/runs/<run> steps=2 rounds=6   # two steps of policy iteration
     smarl-improve outputs/runs/<run> copies=64 out=improve_small
+    smarl-improve outputs/runs/<run> steps=2 rounds=6,12 copies=128,512   # per step
 
 Why (``docs/highway.md``, issue 33): on the highway every learner here (MADDPG, M3DDPG, SMARL)
 climbs a one-step critic's slope in its own action, and one step of any action is worth less
@@ -67,7 +68,8 @@ class ImproveConfig:
     """Settings of :func:`improve` (``smarl-improve`` takes each as ``KEY=VALUE``)."""
 
     steps: int = 1  # steps of policy iteration, each improving on the last one's learner
-    rounds: int = 8  # DAgger rounds per step after round 0 (the rollout policy's own)
+    # DAgger rounds per step after round 0 (the rollout policy's own); a list: one per step
+    rounds: int | list[int] = 8
     decision_interval: int = 8  # K: steps a choice is held
     # steps every role follows the base after the held choice; 16 teaches as well as 40 on
     # highway_easy (its rollout policy -61.0 against -64.3) at 40% of the cost (docs/highway.md)
@@ -78,7 +80,11 @@ class ImproveConfig:
     # the learner's regression targets are clipped to +-this; 250 keeps a crash's full cost
     # (-250), which halves the follower's missed crashes against 50 at the same return
     gain_clip: float = 250.0
-    copies: int = 128  # env copies per episode (labels per decision state and role)
+    # env copies per episode (labels per decision state and role; the fits' evaluations run
+    # `eval_episodes` episodes of as many); a list: one per step. More copies a round is the
+    # strongest lever measured on highway_easy: 512 at step 2 instead of 128 take MADDPG's
+    # step-2 leader from -127 to -100 .. -112 over seeds 0-2 (docs/highway.md)
+    copies: int | list[int] = 128
     fit_steps: int = 6000  # Adam steps per fit, on all labels so far
     batch_size: int = 512
     lr: float = 1e-3
@@ -106,12 +112,17 @@ class ImproveConfig:
     out: str = "improve"  # the output folder, inside the run folder
 
     def __post_init__(self) -> None:
-        positive = ("steps", "decision_interval", "levels", "copies", "ensemble")
-        positive += ("fit_steps", "batch_size")
-        for name in positive:
-            if getattr(self, name) < 1:
-                raise ConfigError(f"{name} must be >= 1, got {getattr(self, name)}")
-        if self.rounds < 0 or self.horizon < 0 or self.eval_episodes < 1:
+        for name in ("rounds", "copies"):
+            value = getattr(self, name)
+            if isinstance(value, list) and len(value) != self.steps:
+                raise ConfigError(f"{name}={value} needs one entry per step (steps={self.steps})")
+        copies = self.copies if isinstance(self.copies, list) else [self.copies]
+        positive = ("steps", "decision_interval", "levels", "ensemble", "fit_steps", "batch_size")
+        for name, value in [(n, getattr(self, n)) for n in positive] + [("copies", min(copies))]:
+            if value < 1:
+                raise ConfigError(f"{name} must be >= 1, got {value}")
+        rounds = self.rounds if isinstance(self.rounds, list) else [self.rounds]
+        if min(rounds) < 0 or self.horizon < 0 or self.eval_episodes < 1:
             raise ConfigError("rounds and horizon must be >= 0, eval_episodes >= 1")
         if self.levels < 2:
             raise ConfigError(f"levels must be >= 2, got {self.levels}")
@@ -119,6 +130,12 @@ class ImproveConfig:
             raise ConfigError(f"other_crash must be ghost or complete, got {self.other_crash!r}")
         if self.head not in ("mlp", "entities"):
             raise ConfigError(f"head must be mlp or entities, got {self.head!r}")
+
+    def at_step(self, name: str, step: int) -> int:
+        """``rounds`` or ``copies`` of step ``step`` (0-based): one value for every step, or
+        the step's entry of a list."""
+        value = getattr(self, name)
+        return value[step] if isinstance(value, list) else value
 
 
 BASE = -1  # a role's decision "follow the base policy" (choice index C - 1 in a learner's output)
@@ -498,7 +515,7 @@ def improve(run: str | Path, cfg: ImproveConfig, log: Callable[[str], None] = pr
     torch.manual_seed(cfg.seed)
     from smarl.runner import make_env
 
-    run_cfg, env, algo, run_dir = load_run(run, cfg.copies)
+    run_cfg, env, algo, run_dir = load_run(run, cfg.at_step("copies", 0))
     _require_state_copy(env)
     spec = env.spec
     out = run_dir / cfg.out
@@ -522,7 +539,7 @@ def improve(run: str | Path, cfg: ImproveConfig, log: Callable[[str], None] = pr
     for saved in progress["done_steps"]:
         policy.steps.append(learner_heads(spec, n_choices, cfg, saved))
 
-    def evaluate(tag: str) -> dict[str, Any]:
+    def evaluate(tag: str, env: BatchedEnv) -> dict[str, Any]:
         results = [run_episode(env, policy, 10_000 + e) for e in range(cfg.eval_episodes)]
         returns = [sum(r.returns[k] for r in results) / len(results) for k in range(spec.n_roles)]
         info = {"terminated": sum(r.terminated for r in results) / len(results)}
@@ -536,11 +553,13 @@ def improve(run: str | Path, cfg: ImproveConfig, log: Callable[[str], None] = pr
         return {"returns": returns, "info": info}
 
     if progress["step"] == 0 and progress["round"] == -1 and not progress["done_steps"]:
-        base = evaluate("base (the run's greedy actors)")
+        base = evaluate("base (the run's greedy actors)", env)
         progress["base"] = base
         progress["rows"] = [_row(spec.names, {"step": 0, "round": -1, "labels": 0}, base)]
         _write_rows(rows_path, progress["rows"])
     for step in range(len(progress["done_steps"]), cfg.steps):
+        if env.num_envs != cfg.at_step("copies", step):
+            env = make_env(run_cfg, cfg.at_step("copies", step))
         depth = len(policy.steps)
         labeller = RolloutLabeller(env, lambda n: make_env(run_cfg, n), policy, depth, cfg)
         heads = learner_heads(spec, n_choices, cfg, progress.get("heads"))
@@ -549,7 +568,7 @@ def improve(run: str | Path, cfg: ImproveConfig, log: Callable[[str], None] = pr
             "obs": [None] * spec.n_roles,
             "gains": [None] * spec.n_roles,
         }
-        for rnd in range(progress["round"] + 1, cfg.rounds + 1):
+        for rnd in range(progress["round"] + 1, cfg.at_step("rounds", step) + 1):
             # round 0: the rollout policy drives (its states); later: the learners alone.
             episode = run_episode(
                 env,
@@ -574,7 +593,7 @@ def improve(run: str | Path, cfg: ImproveConfig, log: Callable[[str], None] = pr
                 fit_head(heads[k], data["obs"][k], data["gains"][k], cfg, generator)
                 for k in range(spec.n_roles)
             ]
-            result = evaluate(f"step {step + 1} fit {rnd}")
+            result = evaluate(f"step {step + 1} fit {rnd}", env)
             row = {"step": step + 1, "round": rnd, "labels": len(data["obs"][0])}
             row.update({f"drove_{n}": x for n, x in zip(spec.names, episode.returns, strict=True)})
             row["drove_terminated"] = episode.terminated
@@ -663,14 +682,22 @@ def parse_args(argv: Sequence[str]) -> tuple[str, ImproveConfig]:
         if not sep or key not in types:
             raise ConfigError(f"unknown argument {arg!r}; keys: {', '.join(types)}")
         kind = types[key].type
-        if key == "hidden":
-            values[key] = [int(v) for v in value.strip("[]").split(",") if v]
+        if key == "hidden" or (key in ("rounds", "copies") and ("," in value or "[" in value)):
+            try:
+                values[key] = [int(v) for v in value.strip("[]").split(",") if v]
+            except ValueError:
+                raise ConfigError(f"{key} takes integers, got {value!r}") from None
         else:
-            cast = {"int": int, "float": float, "str": str}[str(kind)]
+            cast, what = {
+                "int": (int, "an integer"),
+                "int | list[int]": (int, "an integer, or one per step (6,12)"),
+                "float": (float, "a number"),
+                "str": (str, "a string"),
+            }[str(kind)]
             try:
                 values[key] = cast(value)
             except ValueError:
-                raise ConfigError(f"{key} takes a {kind}, got {value!r}") from None
+                raise ConfigError(f"{key} takes {what}, got {value!r}") from None
     return argv[0], ImproveConfig(**values)
 
 
