@@ -376,6 +376,8 @@ def test_bad_arguments_fail_in_one_line(capsys) -> None:
         parse_args(["run", "steps=3", "rounds=6,12"])
     with pytest.raises(ConfigError, match="copies must be >= 1, got 0"):
         parse_args(["run", "steps=2", "copies=0,4"])
+    with pytest.raises(ConfigError, match="select must be last or best, got 'first'"):
+        parse_args(["run", "select=first"])
     with pytest.raises(ConfigError, match="copies takes integers"):
         parse_args(["run", "steps=2", "copies=4,many"])
 
@@ -434,6 +436,36 @@ def test_cli_improves_a_trained_run_and_resumes(compose, tmp_path, monkeypatch) 
     del progress["config"]["ensemble"]
     torch.save(progress, run_dir / "stopped" / "progress.pt")
     main([*args, "rounds=1", "steps=2", "out=stopped"])
+    # select=best: a step keeps its best-evaluated fit and evaluates it again on test seeds.
+    # The validation returns are shifted by scripted offsets, so that fit 1 of 0..3 is best.
+    kept, real_episode = [], run_episode
+    offsets = iter([0.0, 0.0, 50.0, 0.0, 0.0])  # the base, fits 0-3 (the test seeds: none)
+
+    def record(head, *a, **kw):
+        result = real_fit(head, *a, **kw)
+        kept.append({name: value.clone() for name, value in head.state_dict().items()})
+        return result
+
+    def shifted(env, policy, seed, **kw):  # eval_episodes=1: one call per evaluation
+        result = real_episode(env, policy, seed, **kw)
+        if 10_000 <= seed < 20_000:
+            shift = next(offsets)
+            result.returns = [r + shift for r in result.returns]
+        return result
+
+    monkeypatch.setattr(smarl.improve, "fit_head", record)
+    monkeypatch.setattr(smarl.improve, "run_episode", shifted)
+    main([*args, "rounds=3", "steps=1", "select=best", "out=best"])
+    monkeypatch.undo()
+    rows = list(csv.DictReader((run_dir / "best" / "rounds.csv").open()))
+    assert [r["round"] for r in rows] == ["-1", "0", "1", "2", "3", "test"]
+    assert int(rows[-1]["selected_round"]) == 1
+    saved = torch.load(run_dir / "best" / "step_1.pt")
+    for k, state in enumerate(saved):  # two roles per fit, in role order; fit 1 is kept[2:4]
+        assert all(torch.equal(state[n], kept[2 + k][n]) for n in state)
+        assert not all(torch.equal(state[n], kept[6 + k][n]) for n in state)
+    summary = json.loads((run_dir / "best" / "summary.json").read_text())
+    assert summary["improved"]["returns"][0] == pytest.approx(float(rows[-1]["return_leader"]))
     # Per-step rounds and copies: step 2 runs 1 round on 8 copies, its fits evaluated on 8.
     main([*args, "rounds=0,1", "steps=2", "copies=4,8", "out=per_step"])
     rows = list(csv.DictReader((run_dir / "per_step" / "rounds.csv").open()))

@@ -47,6 +47,7 @@ from __future__ import annotations
 
 import csv
 import json
+import math
 import sys
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field, fields
@@ -108,6 +109,12 @@ class ImproveConfig:
     # the other car's crash had cut short (highway_easy, docs/highway.md).
     other_crash: str = "ghost"
     eval_episodes: int = 2  # evaluation episodes of `copies` copies, after every fit
+    # Which fit a step keeps: "last" (its final round's) or "best" (the fit whose evaluation,
+    # the mean over roles, is highest; DAgger's guarantee is for the best policy of its
+    # sequence, chosen on validation: Ross et al. 2011). With "best" the evaluations after
+    # each fit are the validation and the kept fit is evaluated again on other seeds (the
+    # step's row with round "test"), which is what the summary reports.
+    select: str = "last"
     seed: int = 0
     out: str = "improve"  # the output folder, inside the run folder
 
@@ -130,6 +137,8 @@ class ImproveConfig:
             raise ConfigError(f"other_crash must be ghost or complete, got {self.other_crash!r}")
         if self.head not in ("mlp", "entities"):
             raise ConfigError(f"head must be mlp or entities, got {self.head!r}")
+        if self.select not in ("last", "best"):
+            raise ConfigError(f"select must be last or best, got {self.select!r}")
 
     def at_step(self, name: str, step: int) -> int:
         """``rounds`` or ``copies`` of step ``step`` (0-based): one value for every step, or
@@ -539,8 +548,8 @@ def improve(run: str | Path, cfg: ImproveConfig, log: Callable[[str], None] = pr
     for saved in progress["done_steps"]:
         policy.steps.append(learner_heads(spec, n_choices, cfg, saved))
 
-    def evaluate(tag: str, env: BatchedEnv) -> dict[str, Any]:
-        results = [run_episode(env, policy, 10_000 + e) for e in range(cfg.eval_episodes)]
+    def evaluate(tag: str, env: BatchedEnv, first_seed: int = 10_000) -> dict[str, Any]:
+        results = [run_episode(env, policy, first_seed + e) for e in range(cfg.eval_episodes)]
         returns = [sum(r.returns[k] for r in results) / len(results) for k in range(spec.n_roles)]
         info = {"terminated": sum(r.terminated for r in results) / len(results)}
         info |= {
@@ -602,6 +611,10 @@ def improve(run: str | Path, cfg: ImproveConfig, log: Callable[[str], None] = pr
                 row.update({f"{key}_{name}": value for key, value in fit.items()})
             progress["rows"].append(_row(spec.names, row, result))
             _write_rows(rows_path, progress["rows"])
+            score = sum(result["returns"]) / spec.n_roles
+            if cfg.select == "best" and score > progress.get("best", {}).get("score", -math.inf):
+                states = [{k: v.clone() for k, v in h.state_dict().items()} for h in heads]
+                progress["best"] = {"score": score, "round": rnd, "heads": states}
             progress.update(
                 step=step,
                 round=rnd,
@@ -611,6 +624,18 @@ def improve(run: str | Path, cfg: ImproveConfig, log: Callable[[str], None] = pr
                 generator=generator.get_state(),
             )
             torch.save(progress, progress_path)
+        if cfg.select == "best":
+            best = progress.pop("best")
+            for head, state in zip(heads, best["heads"], strict=True):
+                head.load_state_dict(state)
+            test = evaluate(
+                f"step {step + 1} fit {best['round']}, the best, on test seeds", env, 20_000
+            )
+            row = {"step": step + 1, "round": "test", "labels": len(data["obs"][0])}
+            row["selected_round"] = best["round"]
+            progress["rows"].append(_row(spec.names, row, test))
+            _write_rows(rows_path, progress["rows"])
+            progress["last"] = test
         torch.save([h.state_dict() for h in heads], out / f"step_{step + 1}.pt")
         torch.save(data, out / f"labels_{step + 1}.pt")  # for offline probes of the fits
         progress["done_steps"].append([h.state_dict() for h in heads])
