@@ -372,6 +372,9 @@ def test_bad_arguments_fail_in_one_line(capsys) -> None:
     assert (cfg.rounds, cfg.copies) == ([6, 12], [128, 512])
     assert [cfg.at_step("copies", s) for s in (0, 1)] == [128, 512]
     assert parse_args(["run", "steps=2", "copies=512"])[1].at_step("copies", 1) == 512
+    assert parse_args(["run", "steps=2", "ensemble=1,3"])[1].at_step("ensemble", 1) == 3
+    with pytest.raises(ConfigError, match="steps must be >= 1, got 0"):
+        parse_args(["run", "steps=0"])
     with pytest.raises(ConfigError, match=r"rounds=\[6, 12\] needs one entry per step \(steps=3\)"):
         parse_args(["run", "steps=3", "rounds=6,12"])
     with pytest.raises(ConfigError, match="copies must be >= 1, got 0"):
@@ -466,8 +469,12 @@ def test_cli_improves_a_trained_run_and_resumes(compose, tmp_path, monkeypatch) 
         assert not all(torch.equal(state[n], kept[6 + k][n]) for n in state)
     summary = json.loads((run_dir / "best" / "summary.json").read_text())
     assert summary["improved"]["returns"][0] == pytest.approx(float(rows[-1]["return_leader"]))
-    # Per-step rounds and copies: step 2 runs 1 round on 8 copies, its fits evaluated on 8.
-    main([*args, "rounds=0,1", "steps=2", "copies=4,8", "out=per_step"])
+    # Per-step keys: step 2 runs 1 round on 8 copies (its fits evaluated on 8), with 2 heads.
+    main([*args, "rounds=0,1", "steps=2", "copies=4,8", "ensemble=1,2", "out=per_step"])
+    learners = [torch.load(run_dir / "per_step" / f"step_{s}.pt")[0] for s in (1, 2)]
+    assert [
+        len({key.split(".")[1] for key in s if key.startswith("members.")}) for s in learners
+    ] == [0, 2]
     rows = list(csv.DictReader((run_dir / "per_step" / "rounds.csv").open()))
     assert [(r["step"], r["round"], float(r["episodes"])) for r in rows] == [
         ("0", "-1", 4.0),

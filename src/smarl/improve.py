@@ -97,10 +97,10 @@ class ImproveConfig:
     # where the MLP's -159.4 (docs/highway.md). Envs without an entity block need "mlp".
     head: str = "entities"
     # Heads per role, each fitted on all labels with its own initialisation and batches, their
-    # gains averaged (:class:`MeanHead`). One fit's held-out regret varies with its seed; on
-    # highway_easy's step-2 labels the mean of 3 heads reads 3.99 for the leader against one
-    # head's 4.40 (docs/highway.md), at 3x the fitting time.
-    ensemble: int = 1
+    # gains averaged (:class:`MeanHead`), at M times the fitting time; a list: one per step.
+    # On highway_easy's step-2 labels the mean of 3 heads reads 3.99 for the leader against
+    # one head's 4.40 on unseen states (docs/highway.md).
+    ensemble: int | list[int] = 1
     branch_stream: int = 7  # the branches' random stream is seeded stream + decision index
     # Where another role's crash would end a branch: "ghost" (the env goes on, the crashed car
     # a standing ghost that collides with nothing, so the role's own later crash counts) or
@@ -119,17 +119,20 @@ class ImproveConfig:
     out: str = "improve"  # the output folder, inside the run folder
 
     def __post_init__(self) -> None:
-        for name in ("rounds", "copies"):
+        if self.steps < 1:
+            raise ConfigError(f"steps must be >= 1, got {self.steps}")
+        for name in PER_STEP:
             value = getattr(self, name)
             if isinstance(value, list) and len(value) != self.steps:
                 raise ConfigError(f"{name}={value} needs one entry per step (steps={self.steps})")
-        copies = self.copies if isinstance(self.copies, list) else [self.copies]
-        positive = ("steps", "decision_interval", "levels", "ensemble", "fit_steps", "batch_size")
-        for name, value in [(n, getattr(self, n)) for n in positive] + [("copies", min(copies))]:
+        lowest = {name: min(self.at_step(name, s) for s in range(self.steps)) for name in PER_STEP}
+        named = ("decision_interval", "levels", "fit_steps", "batch_size")
+        positive = {name: getattr(self, name) for name in named}
+        positive |= {name: lowest[name] for name in ("copies", "ensemble")}
+        for name, value in positive.items():
             if value < 1:
                 raise ConfigError(f"{name} must be >= 1, got {value}")
-        rounds = self.rounds if isinstance(self.rounds, list) else [self.rounds]
-        if min(rounds) < 0 or self.horizon < 0 or self.eval_episodes < 1:
+        if lowest["rounds"] < 0 or self.horizon < 0 or self.eval_episodes < 1:
             raise ConfigError("rounds and horizon must be >= 0, eval_episodes >= 1")
         if self.levels < 2:
             raise ConfigError(f"levels must be >= 2, got {self.levels}")
@@ -141,11 +144,13 @@ class ImproveConfig:
             raise ConfigError(f"select must be last or best, got {self.select!r}")
 
     def at_step(self, name: str, step: int) -> int:
-        """``rounds`` or ``copies`` of step ``step`` (0-based): one value for every step, or
+        """A key of :data:`PER_STEP` at step ``step`` (0-based): one value for every step, or
         the step's entry of a list."""
         value = getattr(self, name)
         return value[step] if isinstance(value, list) else value
 
+
+PER_STEP = ("rounds", "copies", "ensemble")  # ImproveConfig's keys that take one value per step
 
 BASE = -1  # a role's decision "follow the base policy" (choice index C - 1 in a learner's output)
 
@@ -571,7 +576,7 @@ def improve(run: str | Path, cfg: ImproveConfig, log: Callable[[str], None] = pr
             env = make_env(run_cfg, cfg.at_step("copies", step))
         depth = len(policy.steps)
         labeller = RolloutLabeller(env, lambda n: make_env(run_cfg, n), policy, depth, cfg)
-        heads = learner_heads(spec, n_choices, cfg, progress.get("heads"))
+        heads = learner_heads(spec, n_choices, cfg, progress.get("heads"), step)
         policy.steps.append(heads)
         data = progress.get("data") or {
             "obs": [None] * spec.n_roles,
@@ -654,18 +659,20 @@ def improve(run: str | Path, cfg: ImproveConfig, log: Callable[[str], None] = pr
 
 
 def learner_heads(
-    spec: EnvSpec, n_choices: Sequence[int], cfg: ImproveConfig, saved: Any = None
+    spec: EnvSpec, n_choices: Sequence[int], cfg: ImproveConfig, saved: Any = None, step: int = 0
 ) -> list[nn.Module]:
-    """One learner per role (``cfg.head``, ``cfg.hidden``; a :class:`MeanHead` of
-    ``cfg.ensemble`` of them if more than one), or loaded from ``saved``, each state with its
-    own number of members (a step fitted with other settings, e.g. a redone step's base)."""
+    """One learner per role (``cfg.head``, ``cfg.hidden``; a :class:`MeanHead` of step
+    ``step``'s ``cfg.ensemble`` of them if more than one), or loaded from ``saved``, each state
+    with its own number of members (a step fitted with other settings, e.g. a redone step's)."""
     if cfg.head == "entities" and spec.entity_block is None:
         raise ConfigError(
             "head=entities needs an env whose observation has an entity block "
             "(EnvSpec.entity_block, e.g. the highway's); this env's has none: use head=mlp"
         )
     block = spec.entity_block if cfg.head == "entities" else None
-    members = [cfg.ensemble] * spec.n_roles if saved is None else [_members(s) for s in saved]
+    members = [cfg.at_step("ensemble", step)] * spec.n_roles
+    if saved is not None:
+        members = [_members(state) for state in saved]
     heads = []
     for o, c, m in zip(spec.obs_dims, n_choices, members, strict=True):
         learners = [choice_head(o, c, cfg.hidden, block) for _ in range(m)]
@@ -707,7 +714,7 @@ def parse_args(argv: Sequence[str]) -> tuple[str, ImproveConfig]:
         if not sep or key not in types:
             raise ConfigError(f"unknown argument {arg!r}; keys: {', '.join(types)}")
         kind = types[key].type
-        if key == "hidden" or (key in ("rounds", "copies") and ("," in value or "[" in value)):
+        if key == "hidden" or (key in PER_STEP and ("," in value or "[" in value)):
             try:
                 values[key] = [int(v) for v in value.strip("[]").split(",") if v]
             except ValueError:
