@@ -1,13 +1,14 @@
 #!/usr/bin/env bash
 # Issue 33's ladder with smarl-improve (docs/highway.md): for each case and seed, train the
 # 200k base run at the highway preset if it is not there, improve it with the highway recipe
-# (two policy-iteration steps: 6 DAgger rounds of 128 copies, then 12 of 512, the strongest
-# settings measured; resumes from its progress.pt), and copy the small results (rounds.csv,
-# summary.json) to results/highway/improve/<case>_s<seed>_recipe/.
+# (two policy-iteration steps: 6 DAgger rounds of 128 copies with one head per role, then 12
+# of 512 copies with the mean of 3 heads, each step keeping its best-validated fit: the
+# strongest settings measured, docs/highway.md; resumes from its progress.pt), and copy the
+# small results (rounds.csv, summary.json) to results/highway/improve/<case>_s<seed>_recipe/.
 #
 #   bash scripts/highway_improve.sh RUNS_DIR CASE SEED [CASE SEED ...] [-- KEY=VALUE ...]
 #   bash scripts/highway_improve.sh /work/hw easy_maddpg 0 easy_smarl 0
-#   bash scripts/highway_improve.sh /work/hw easy_maddpg 0 -- ensemble=3 out=recipe_e3
+#   bash scripts/highway_improve.sh /work/hw easy_maddpg 0 -- ensemble=1 out=recipe_one_head
 #
 # Keys after `--` go to smarl-improve (ImproveConfig) and win over the recipe's. With
 # `out=NAME` the results are read from <run>/NAME and copied to
@@ -29,7 +30,7 @@ cases=()
 while [ $# -gt 0 ] && [ "$1" != -- ]; do cases+=("$1"); shift; done
 [ $# -gt 0 ] && shift  # the --
 improve_keys=("$@")
-recipe=(steps=2 rounds=6,12 copies=128,512 out=recipe)
+recipe=(steps=2 rounds=6,12 copies=128,512 ensemble=1,3 select=best out=recipe)
 out_name=recipe
 for key in "${improve_keys[@]}"; do
   case $key in out=*) out_name=${key#out=} ;; esac

@@ -98,8 +98,9 @@ class ImproveConfig:
     head: str = "entities"
     # Heads per role, each fitted on all labels with its own initialisation and batches, their
     # gains averaged (:class:`MeanHead`), at M times the fitting time; a list: one per step.
-    # On highway_easy's step-2 labels the mean of 3 heads reads 3.99 for the leader against
-    # one head's 4.40 on unseen states (docs/highway.md).
+    # On highway_easy at 512 copies a round, 3 heads take MADDPG s1's step-2 leader from
+    # -110.4 to -98.4 (the mean of fits 4-6) and its crash rate from 0.06 to 0.035
+    # (docs/highway.md).
     ensemble: int | list[int] = 1
     branch_stream: int = 7  # the branches' random stream is seeded stream + decision index
     # Where another role's crash would end a branch: "ghost" (the env goes on, the crashed car
