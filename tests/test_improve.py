@@ -431,7 +431,9 @@ def test_cli_improves_a_trained_run_and_resumes(compose, tmp_path, monkeypatch) 
         main([*args, "rounds=1", "steps=2", "out=stopped"])
     monkeypatch.setattr(smarl.improve, "fit_head", real_fit)
     main([*args, "rounds=1", "steps=2", "out=stopped"])
-    assert list(csv.DictReader((run_dir / "stopped" / "rounds.csv").open())) == whole
+    untimed = lambda rows: [{k: v for k, v in r.items() if k != "seconds"} for r in rows]  # noqa: E731
+    assert untimed(csv.DictReader((run_dir / "stopped" / "rounds.csv").open())) == untimed(whole)
+    assert all(float(r["seconds"]) > 0 for r in whole[1:])  # each round's wall time
     with pytest.raises(SystemExit, match="holds a run with other settings"):
         main([*args, "rounds=2", "steps=2", "out=stopped"])
     # A run saved before a key existed resumes with that key at its default.

@@ -35,11 +35,11 @@ real return, for any algorithm's run on an env whose state can be copied and res
    refits. A learner fitted only on the rollout policy's states is no better than the base;
    fitted on its own states it keeps most of the rollout's gain.
 
-The folder ``<run>/<out>/`` receives ``rounds.csv`` (one row per fit: labels, loss, regret
-and the learner's greedy evaluation per role), ``step_<s>.pt`` (the learners of step s),
-``labels_<s>.pt`` (step s's DAgger data: per role the observations and the C gains, rounds in
-order, their counts in ``rounds.csv``), ``progress.pt`` (what a killed run resumes from, after
-every round) and ``summary.json``.
+The folder ``<run>/<out>/`` receives ``rounds.csv`` (one row per fit: labels, loss, regret,
+the round's wall time and the learner's greedy evaluation per role), ``step_<s>.pt`` (the
+learners of step s), ``labels_<s>.pt`` (step s's DAgger data: per role the observations and
+the C gains, rounds in order, their counts in ``rounds.csv``), ``progress.pt`` (what a killed
+run resumes from, after every round) and ``summary.json``.
 This is beyond the thesis, which learns from one-step critics alone.
 """
 
@@ -49,6 +49,7 @@ import csv
 import json
 import math
 import sys
+import time
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
@@ -585,6 +586,7 @@ def improve(run: str | Path, cfg: ImproveConfig, log: Callable[[str], None] = pr
         }
         for rnd in range(progress["round"] + 1, cfg.at_step("rounds", step) + 1):
             # round 0: the rollout policy drives (its states); later: the learners alone.
+            started = time.perf_counter()
             episode = run_episode(
                 env,
                 policy,
@@ -610,6 +612,7 @@ def improve(run: str | Path, cfg: ImproveConfig, log: Callable[[str], None] = pr
             ]
             result = evaluate(f"step {step + 1} fit {rnd}", env)
             row = {"step": step + 1, "round": rnd, "labels": len(data["obs"][0])}
+            row["seconds"] = round(time.perf_counter() - started, 1)  # labels, fits, evaluation
             row.update({f"drove_{n}": x for n, x in zip(spec.names, episode.returns, strict=True)})
             row["drove_terminated"] = episode.terminated
             row.update({f"drove_{key}": value for key, value in episode.info.items()})
