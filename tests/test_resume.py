@@ -188,6 +188,27 @@ def test_a_second_fresh_run_in_the_same_folder_is_refused(compose, tmp_path):
     assert stable(train(compose(overrides), tmp_path, resume=True)) == stable(first)
 
 
+def test_a_resume_is_refused_while_the_run_still_trains(compose, tmp_path):
+    """A resume started while the run's own process lives (its claim names a live process of
+    this host) would interleave two writers in one folder: refused; once that process has
+    exited, the resume takes the claim over."""
+    import socket
+
+    overrides = [*MARKET, "total_steps=640", "warmup_steps=64", "checkpoint_interval=0"]
+    first = train(compose(overrides), tmp_path)
+    other = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
+    try:
+        claim = f"pid {other.pid} host {socket.gethostname()}\n"
+        (tmp_path / "run.claim").write_text(claim)
+        with pytest.raises(ConfigError, match=f"being trained now by process {other.pid}"):
+            train(compose(overrides), tmp_path, resume=True)
+    finally:
+        other.kill()
+        other.wait()
+    assert stable(train(compose(overrides), tmp_path, resume=True)) == stable(first)
+    assert (tmp_path / "run.claim").read_text().split()[1] == str(os.getpid())
+
+
 def test_resume_command_line(tmp_path):
     run_dir = tmp_path / "run"
     (run_dir / ".hydra").mkdir(parents=True)

@@ -300,21 +300,42 @@ def claim_is_stale(run_dir: Path) -> bool:
     """Whether ``run_dir``'s claim was left by a process of this host that has exited (a run
     killed before its first checkpoint). A claim of another host, or one without its host
     (older runs), is never judged stale: its process cannot be looked up from here."""
+    pid = _claim_pid(run_dir)
+    return pid is not None and not _alive(pid)
+
+
+def take_over_claim(run_dir: Path) -> None:
+    """Make ``run_dir``'s claim this resuming process's own, unless a live process of this
+    host holds it: two processes training in one folder would interleave its checkpoints and
+    logs (a resume started while the killed-looking run still trains)."""
+    pid = _claim_pid(run_dir)
+    if pid is not None and pid != os.getpid() and _alive(pid):
+        raise ConfigError(
+            f"{run_dir} is being trained now by process {pid} ({RUN_CLAIM}): wait for it to "
+            "end, or stop it, before resuming"
+        )
+    (run_dir / RUN_CLAIM).write_text(f"pid {os.getpid()} host {socket.gethostname()}\n")
+
+
+def _claim_pid(run_dir: Path) -> int | None:
+    """The pid in ``run_dir``'s claim if the claim is this host's, else None."""
     try:
         fields = (run_dir / RUN_CLAIM).read_text().split()
     except FileNotFoundError:
-        return False
+        return None
     if len(fields) != 4 or fields[0] != "pid" or fields[2] != "host":
-        return False
-    if fields[3] != socket.gethostname():
-        return False
+        return None
+    return int(fields[1]) if fields[3] == socket.gethostname() else None
+
+
+def _alive(pid: int) -> bool:
     try:
-        os.kill(int(fields[1]), 0)
+        os.kill(pid, 0)
     except ProcessLookupError:
-        return True
-    except PermissionError:  # alive, under another user
         return False
-    return False
+    except PermissionError:  # alive, under another user
+        return True
+    return True
 
 
 class Runner:
@@ -329,7 +350,9 @@ class Runner:
         self.cfg = cfg
         self.run_dir = Path(run_dir)
         self.run_dir.mkdir(parents=True, exist_ok=True)
-        if not resume:
+        if resume:
+            take_over_claim(self.run_dir)
+        else:
             claim_run_dir(self.run_dir)
         if cfg.torch_threads > 0:
             torch.set_num_threads(int(cfg.torch_threads))
