@@ -494,6 +494,27 @@ def test_cli_improves_a_trained_run_and_resumes(compose, tmp_path, monkeypatch) 
     main([*args, "rounds=0", "steps=2", "head=mlp", "out=mlp"])
     saved = torch.load(run_dir / "mlp" / "step_1.pt")
     assert not any(key.startswith("encoder.") for state in saved for key in state)
+    # smarl-eval drives a folder's learners over the run's actors: on a fit's own evaluation
+    # seed and copies it returns that fit's row, for entity, MLP and mean heads alike; the
+    # run folder itself is driven by its actors (the base row).
+    from smarl.evaluate import evaluate_checkpoint
+
+    summary_path = run_dir / "mlp" / "summary.json"
+    old = json.loads(summary_path.read_text())
+    del old["config"]["head"]  # saved before `head` was a setting: the state says which
+    summary_path.write_text(json.dumps(old))
+    rows_of = lambda out: list(csv.DictReader((run_dir / out / "rounds.csv").open()))  # noqa: E731
+    cases = {run_dir: rows_of("whole")[0]}  # the base row: the run's greedy actors
+    cases |= {run_dir / out: rows_of(out)[-1] for out in ("whole", "mlp", "mean2")}
+    for folder, row in cases.items():
+        result = evaluate_checkpoint(folder, episodes=4, seed=10_000)
+        expected = [float(row["return_leader"]), float(row["return_follower_1"])]
+        assert result["return_mean"] == pytest.approx(expected, abs=1e-4), folder
+        assert ("improved" in result) == (folder != run_dir)
+    result = evaluate_checkpoint(run_dir / "whole", episodes=2, gif=tmp_path / "drive.gif")
+    assert result["gif_frames"] > 1 and (tmp_path / "drive.gif").stat().st_size > 0
+    with pytest.raises(ConfigError, match="learners run on the CPU"):
+        evaluate_checkpoint(run_dir / "whole", episodes=2, device="cuda")
 
 
 @pytest.mark.parametrize("other_crash", ["ghost", "complete"])

@@ -5,6 +5,7 @@
     smarl-eval outputs/runs/<run> gif=episode.gif fps=10   # particle envs and highway render
     smarl-eval outputs/runs/<run> gif=episode.gif scale=3  # frames enlarged 3x
     smarl-eval outputs/runs/<run> env.obstacle_offset=0.625  # an env setting changed
+    smarl-eval outputs/runs/<run>/improve gif=passing.gif  # smarl-improve's learners drive
 
 It rebuilds the env and the algorithm from the config saved inside the checkpoint, loads the
 policies (and whatever else the algorithm's state holds, e.g. observation statistics), and runs
@@ -18,6 +19,11 @@ that makes a frame at least :data:`GIF_MIN_HEIGHT` pixels high, at most 8 and wi
 :data:`GIF_MAX_WIDTH`). ``env.KEY=VALUE`` arguments change the saved env settings for this
 evaluation (a policy trained on highway_easy driven with hard's offsets, or another render
 view); a change of what the policies observe fails when the policies are loaded.
+
+A folder that ``smarl-improve`` wrote (``<run>/<out>``) is driven by its learners over the
+run's greedy actors (:func:`smarl.improve.load_improved`), on the same seeds as the run's own
+evaluation, so ``smarl-eval <run>`` and ``smarl-eval <run>/<out>`` compare the two policies
+episode for episode.
 """
 
 from __future__ import annotations
@@ -106,11 +112,15 @@ def evaluate_checkpoint(
     Returns the runner's evaluation result plus ``checkpoint``, ``env_steps``, ``episodes``,
     ``seed``, ``roles`` and, with ``gif``, ``gif_frames``.
     """
+    from smarl.improve import is_improved
     from smarl.runner import EVAL_SEED_OFFSET, evaluate, make_algo, make_env
 
-    checkpoint, state = find_checkpoint(path)
+    improved = is_improved(path)
+    checkpoint, state = find_checkpoint(Path(path).parent if improved else path)
     cfg = typed_config(with_env_overrides(state["config"], env_overrides))
     if device is not None:
+        if improved and device != "cpu":
+            raise ConfigError("smarl-improve's learners run on the CPU: drop device=")
         cfg.device = device
     episodes = int(cfg.eval_episodes) if episodes is None else int(episodes)
     if episodes < 1:
@@ -121,25 +131,17 @@ def evaluate_checkpoint(
         raise ConfigError(f"scale must be >= 1, got {scale}")
     if cfg.torch_threads > 0:
         torch.set_num_threads(int(cfg.torch_threads))
-    env = make_env(cfg, episodes)
-    frames: list[np.ndarray] | None = None
-    if gif is not None:
-        try:
-            env.render(0)
-        except NotImplementedError:
-            raise ConfigError(
-                f"env {cfg.env.name!r} does not render, so gif= is not available for it"
-            ) from None
-        frames = []
-    algo = make_algo(cfg, env)
-    try:
-        algo.load_state_dict(state["algo"])
-    except RuntimeError as err:  # torch's size mismatch: what the policies observe changed
-        changed = f" with {' '.join(env_overrides)}" if env_overrides else ""
-        detail = str(err).splitlines()[1].strip() if "\n" in str(err) else str(err)
-        raise ConfigError(f"the saved policies do not fit the env{changed}: {detail}") from None
     seed = int(cfg.seed) + EVAL_SEED_OFFSET if seed is None else int(seed)
-    result = evaluate(algo, env, seed, frames=frames)
+    frames: list[np.ndarray] | None = None if gif is None else []
+    if improved:
+        result = _evaluate_improved(path, episodes, seed, frames, env_overrides)
+    else:
+        env = make_env(cfg, episodes)
+        _require_render(env, cfg, frames)
+        algo = make_algo(cfg, env)
+        load_policies(algo, state["algo"], env_overrides)
+        result = evaluate(algo, env, seed, frames=frames)
+        result["roles"] = list(env.spec.names)
     if gif is not None and frames:
         write_gif(frames, gif, fps, scale)
     result.update(
@@ -147,13 +149,60 @@ def evaluate_checkpoint(
         env_steps=int(state["loop"]["env_steps"]),
         episodes=episodes,
         seed=seed,
-        roles=list(env.spec.names),
         algo=str(cfg.algo.name),
         env=str(cfg.env.name),
     )
     if frames is not None:
         result["gif_frames"] = len(frames)
     return result
+
+
+def _require_render(env: Any, cfg: Any, frames: list[np.ndarray] | None) -> None:
+    """gif= on an env that cannot render fails before any episode runs."""
+    if frames is None:
+        return
+    try:
+        env.render(0)
+    except NotImplementedError:
+        raise ConfigError(
+            f"env {cfg.env.name!r} does not render, so gif= is not available for it"
+        ) from None
+
+
+def load_policies(algo: Any, state: dict[str, Any], env_overrides: Sequence[str] = ()) -> None:
+    """``algo.load_state_dict(state)``; a size mismatch (what the policies observe changed,
+    e.g. by an ``env.`` override) fails in one line."""
+    try:
+        algo.load_state_dict(state)
+    except RuntimeError as err:  # torch's size mismatch
+        changed = f" with {' '.join(env_overrides)}" if env_overrides else ""
+        detail = str(err).splitlines()[1].strip() if "\n" in str(err) else str(err)
+        raise ConfigError(f"the saved policies do not fit the env{changed}: {detail}") from None
+
+
+def _evaluate_improved(
+    folder: str | Path,
+    episodes: int,
+    seed: int,
+    frames: list[np.ndarray] | None,
+    env_overrides: Sequence[str],
+) -> dict[str, Any]:
+    """One episode per copy of ``smarl-improve``'s policy in ``folder`` (its learners over the
+    run's greedy actors, :func:`smarl.improve.load_improved`), as the runner's evaluation
+    reports it."""
+    from smarl.improve import load_improved, run_episode
+
+    run_cfg, env, policy, _ = load_improved(folder, episodes, env_overrides)
+    _require_render(env, run_cfg, frames)
+    episode = run_episode(env, policy, seed, frames=frames)
+    return {
+        "return_mean": episode.returns,
+        "return_std": episode.return_std,
+        "episode_length_mean": episode.length,
+        "info": episode.info,
+        "roles": list(env.spec.names),
+        "improved": f"{folder} ({len(policy.steps)} steps of smarl-improve)",
+    }
 
 
 def with_env_overrides(saved: dict[str, Any], overrides: Sequence[str]) -> DictConfig:
@@ -199,6 +248,8 @@ def main(argv: Sequence[str] | None = None) -> None:
         f"(env step {result['env_steps']}): {result['episodes']} deterministic episodes, "
         f"seed {result['seed']}"
     )
+    if "improved" in result:
+        print(f"  driven by the learners of {result['improved']}")
     pairs = zip(result["return_mean"], result["return_std"], strict=True)
     for name, (mean, std) in zip(result["roles"], pairs, strict=True):
         print(f"  return {name}: {mean:.6g} ± {std:.3g}")

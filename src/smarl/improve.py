@@ -51,7 +51,7 @@ import math
 import sys
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
@@ -428,6 +428,8 @@ class EpisodeResult:
     returns: list[float]  # mean undiscounted return per role
     terminated: float  # share of copies whose episode ended before its time limit (a crash)
     info: dict[str, Any]  # the env's evaluation info (crash rate, speed on the highway)
+    return_std: list[float] = field(default_factory=list)  # per role, over the copies
+    length: float = 0.0  # mean steps of the copies' episodes
     obs: list[Tensor] = field(default_factory=list)  # per role: the labelled decision states
     gains: list[Tensor] = field(default_factory=list)  # per role: their gains [N, C]
 
@@ -438,16 +440,22 @@ def run_episode(
     seed: int,
     labeller: RolloutLabeller | None = None,
     follow_labels: bool = False,
+    frames: list | None = None,
 ) -> EpisodeResult:
     """One episode in every copy. Every K steps each role decides by ``policy``, or, with
     ``follow_labels``, by the rollout labels (the rollout policy). With ``labeller`` the decision
     states of copies still in their first episode are labelled (:meth:`RolloutLabeller.label`:
-    each role given the others' decisions, those of ``policy`` or of the rollout policy)."""
+    each role given the others' decisions, those of ``policy`` or of the rollout policy).
+    With ``frames`` given, ``env.render(0)`` of copy 0 is appended at the start and after every
+    step while its episode runs (as :func:`smarl.runner.evaluate` does)."""
     n_roles, k_steps = env.spec.n_roles, policy.interval
     obs = env.reset(seed=seed)
     returns = torch.zeros(env.num_envs, n_roles)
     alive = torch.ones(env.num_envs, dtype=torch.bool)
     terminated = torch.zeros(env.num_envs, dtype=torch.bool)
+    length = torch.zeros(env.num_envs)
+    if frames is not None:
+        frames.append(env.render(0))
     data_obs: list[list[Tensor]] = [[] for _ in range(n_roles)]
     data_gains: list[list[Tensor]] = [[] for _ in range(n_roles)]
     for t0 in range(0, env.spec.episode_length, k_steps):
@@ -464,14 +472,22 @@ def run_episode(
             step = env.step(policy.act(obs, decisions))
             decisions = follow_vehicles(decisions, step.next_role)
             returns += step.reward * alive[:, None]
+            length += alive
             terminated |= alive & step.done & ~step.truncated
             alive &= ~step.done
             obs = step.obs
+            if frames is not None and bool(alive[0]):
+                frames.append(env.render(0))
         if not alive.any():
             break
     info = env.evaluation_info()
+    std = returns.std(0) if env.num_envs > 1 else torch.zeros(n_roles)
     result = EpisodeResult(
-        [float(x) for x in returns.mean(0)], float(terminated.float().mean()), info
+        [float(x) for x in returns.mean(0)],
+        float(terminated.float().mean()),
+        info,
+        return_std=[float(x) for x in std],
+        length=float(length.mean()),
     )
     if labeller is not None:
         result.obs = [torch.cat(o) for o in data_obs]
@@ -510,19 +526,71 @@ def fit_head(
     }
 
 
-def load_run(path: str | Path, copies: int) -> tuple[Any, BatchedEnv, Algorithm, Path]:
-    """A run's saved config, an env of ``copies`` copies, its algorithm loaded, the run folder."""
+def load_run(
+    path: str | Path, copies: int, env_overrides: Sequence[str] = ()
+) -> tuple[Any, BatchedEnv, Algorithm, Path]:
+    """A run's saved config (with ``env.KEY=VALUE`` overrides), an env of ``copies`` copies,
+    its algorithm loaded, the run folder."""
     from smarl.config import typed_config
-    from smarl.evaluate import find_checkpoint
+    from smarl.evaluate import find_checkpoint, load_policies, with_env_overrides
     from smarl.runner import make_algo, make_env
 
     checkpoint, state = find_checkpoint(path)
-    cfg = typed_config(state["config"])
+    cfg = typed_config(with_env_overrides(state["config"], env_overrides))
     env = make_env(cfg, copies)
     algo = make_algo(cfg, env)
-    algo.load_state_dict(state["algo"])
+    load_policies(algo, state["algo"], env_overrides)
     run_dir = checkpoint.parent.parent if checkpoint.is_file() else checkpoint
     return cfg, env, algo, run_dir
+
+
+def greedy_choice_policy(
+    algo: Algorithm, spec: EnvSpec, cfg: ImproveConfig
+) -> tuple[ChoicePolicy, list[int]]:
+    """A :class:`ChoicePolicy` without learners over ``algo``'s greedy actors, and the number
+    of choices per role (the constant actions of ``cfg.levels`` and the base)."""
+    grids = [action_grid(d, cfg.levels) for d in spec.act_dims]
+    actor = lambda obs: algo.act(obs, explore=False)  # noqa: E731
+    policy = ChoicePolicy(actor, grids, cfg.decision_interval, cfg.margin)
+    return policy, [g.shape[0] + 1 for g in grids]
+
+
+def is_improved(path: str | Path) -> bool:
+    """Whether ``path`` is a folder that ``smarl-improve`` wrote (``<run>/<out>``) with at
+    least one finished step."""
+    path = Path(path)
+    return (path / "step_1.pt").is_file() and (path / "rounds.csv").is_file()
+
+
+def load_improved(
+    folder: str | Path, copies: int, env_overrides: Sequence[str] = ()
+) -> tuple[Any, BatchedEnv, ChoicePolicy, ImproveConfig]:
+    """The improved policy in ``folder`` (``<run>/<out>``, written by :func:`improve`): the
+    learners of every finished step (``step_<s>.pt``) stacked over the run's greedy actors,
+    deciding as in the fits' evaluations. Returns the run's config, an env of ``copies``
+    copies, the policy and the improvement's settings."""
+    folder = Path(folder)
+    if not is_improved(folder):
+        raise ConfigError(f"{folder} holds no finished step of smarl-improve (step_1.pt)")
+    summary = folder / "summary.json"
+    saved = (
+        json.loads(summary.read_text())["config"]
+        if summary.is_file()
+        else torch.load(folder / "progress.pt", weights_only=False)["config"]
+    )
+    known = {f.name for f in fields(ImproveConfig)}
+    cfg = ImproveConfig(**{k: v for k, v in saved.items() if k in known})
+    run_cfg, env, algo, _ = load_run(folder.parent, copies, env_overrides)
+    policy, n_choices = greedy_choice_policy(algo, env.spec, cfg)
+    step = 1
+    while (folder / f"step_{step}.pt").is_file():
+        states = torch.load(folder / f"step_{step}.pt", weights_only=False)
+        # runs saved before `head` was a setting hold MLP heads: the state's keys say which
+        head = "entities" if any("encoder." in key for key in states[0]) else "mlp"
+        heads = learner_heads(env.spec, n_choices, replace(cfg, head=head), states)
+        policy.steps.append(heads)
+        step += 1
+    return run_cfg, env, policy, cfg
 
 
 def improve(run: str | Path, cfg: ImproveConfig, log: Callable[[str], None] = print) -> dict:
@@ -536,11 +604,8 @@ def improve(run: str | Path, cfg: ImproveConfig, log: Callable[[str], None] = pr
     spec = env.spec
     out = run_dir / cfg.out
     out.mkdir(parents=True, exist_ok=True)
-    grids = [action_grid(d, cfg.levels) for d in spec.act_dims]
-    n_choices = [g.shape[0] + 1 for g in grids]
+    policy, n_choices = greedy_choice_policy(algo, spec, cfg)
     learner_heads(spec, n_choices, cfg)  # a head this env cannot take fails here, not later
-    actor = lambda obs: algo.act(obs, explore=False)  # noqa: E731
-    policy = ChoicePolicy(actor, grids, cfg.decision_interval, cfg.margin)
     generator = torch.Generator().manual_seed(cfg.seed)
     progress_path, rows_path = out / "progress.pt", out / "rounds.csv"
     progress: dict[str, Any] = {"config": asdict(cfg), "done_steps": [], "step": 0, "round": -1}
