@@ -517,6 +517,68 @@ def test_cli_improves_a_trained_run_and_resumes(compose, tmp_path, monkeypatch) 
         evaluate_checkpoint(run_dir / "whole", episodes=2, device="cuda")
 
 
+TINY_IMPROVE = [  # improve=rollout at a size a test can afford
+    "improve=rollout",
+    "improve.steps=1",
+    "improve.rounds=1",
+    "improve.copies=4",
+    "improve.ensemble=1",
+    "improve.horizon=2",
+    "improve.decision_interval=16",
+    "improve.levels=2",
+    "improve.fit_steps=5",
+    "improve.batch_size=8",
+    "improve.hidden=[8]",
+    "improve.eval_episodes=1",
+]
+
+
+def test_smarl_run_improves_after_training_and_resumes(compose, tmp_path) -> None:
+    """improve=rollout: training, then smarl-improve into <run>/improve/ (rows, TensorBoard,
+    summary.json's `improved`); the run resumed re-reports both without new rows."""
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+    from test_highway_training import FAST
+
+    from smarl.runner import train
+
+    cfg = compose(["algo=maddpg", *FAST, "env.episode_length=32", *TINY_IMPROVE])
+    run_dir = tmp_path / "run"
+    summary = train(cfg, run_dir)
+    rows = list(csv.DictReader((run_dir / "improve" / "rounds.csv").open()))
+    assert [r["round"] for r in rows] == ["-1", "0", "1", "test"]  # select=best: a test row
+    improved = summary["improved"]["improved"]["returns"]
+    assert improved == pytest.approx([float(rows[-1][f"return_{n}"]) for n in summary["roles"]])
+    assert json.loads((run_dir / "summary.json").read_text())["improved"] == summary["improved"]
+    events = EventAccumulator(str(run_dir / "improve" / "tb"))
+    events.Reload()
+    logged = events.Scalars("improve/return_leader")
+    assert [e.step for e in logged] == [0, 1, 2, 3]
+    assert [e.value for e in logged] == pytest.approx([float(r["return_leader"]) for r in rows])
+    again = train(cfg, run_dir, resume=True)
+    assert again["improved"] == summary["improved"]
+    assert list(csv.DictReader((run_dir / "improve" / "rounds.csv").open())) == rows
+
+
+@pytest.mark.parametrize(
+    ("override", "message"),
+    [
+        ("+improve.speed=1", "improve.speed is not a setting; keys: steps, rounds"),
+        ("improve.rounds=many", "improve.rounds takes an integer, or a list of one per step"),
+        ("improve.select=first", "select must be last or best, got 'first'"),
+        ("env=keep_away", "cannot copy and restore its state"),
+    ],
+)
+def test_bad_improve_settings_fail_before_training(compose, tmp_path, override, message) -> None:
+    from test_highway_training import FAST
+
+    from smarl.runner import Runner
+
+    cfg = compose(["algo=maddpg", *FAST, *TINY_IMPROVE, override])
+    with pytest.raises(ConfigError, match=message):
+        Runner(cfg, tmp_path / "run")
+    assert not (tmp_path / "run" / "checkpoints").exists()
+
+
 @pytest.mark.parametrize("other_crash", ["ghost", "complete"])
 def test_a_roles_own_crash_counts_after_another_roles_crash(compose, other_crash: str) -> None:
     """highway_easy, by hand: the follower rear-ends an obstacle at the first step, whatever it

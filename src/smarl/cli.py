@@ -6,8 +6,8 @@
 
 Configuration ships inside the package, ``smarl/conf/`` (Hydra's ``pkg://smarl.conf``; the
 repository's ``conf`` links to it), so an installed wheel runs from any folder. Groups ``algo``,
-``env``, ``schedule``; the root schema is :class:`smarl.config.Config`. Errors in the
-configuration are reported in one line.
+``env``, ``schedule``, ``improve``; the root schema is :class:`smarl.config.Config`. Errors in
+the configuration are reported in one line.
 """
 
 from __future__ import annotations
@@ -57,6 +57,10 @@ def run(cfg: DictConfig, run_dir: str | Path, resume: bool = False) -> dict:
     print(f"[{summary['algo']} on {summary['env']}, seed {summary['seed']}] eval return: {returns}")
     for key, value in summary["eval"]["info"].items():
         print(f"  {key}: {value}")
+    if "improved" in summary:  # improve=rollout: what the improved learners drive
+        improved = summary["improved"]["improved"]
+        pairs = zip(summary["roles"], improved["returns"], strict=True)
+        print(f"  improved ({cfg.improve.out}/): {', '.join(f'{n}={v:.4g}' for n, v in pairs)}")
     print(f"  run folder: {run_dir}")
     return summary
 
@@ -78,8 +82,12 @@ def _app(cfg: DictConfig) -> float:
         summary = run(cfg, job_dir, resume=resume)
     else:
         summary = run(cfg, hydra_cfg.runtime.output_dir)
-    # The return value is what sweepers (e.g. Optuna) optimise: the mean final eval return.
-    returns = summary["eval"]["return_mean"]
+    # The return value is what sweepers (e.g. Optuna) optimise: the mean final eval return
+    # (with improve=, the improved learners').
+    if "improved" in summary:
+        returns = summary["improved"]["improved"]["returns"]
+    else:
+        returns = summary["eval"]["return_mean"]
     return float(sum(returns) / len(returns))
 
 

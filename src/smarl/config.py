@@ -216,6 +216,10 @@ class Config:
     keep_checkpoints: int = 3
     progress: bool | None = None  # progress bar; None = only when stderr is a terminal
     torch_threads: int = 1  # one is fastest for these sizes on a small CPU; 0 = torch default
+    # After training, improve the run's actors by rollouts distilled by DAgger (improve=rollout,
+    # beyond the thesis; the keys of smarl.improve.ImproveConfig, checked before training);
+    # null = none. Envs whose state can be copied only (the highway).
+    improve: Any = None
     # A run folder to continue (smarl-run resume=<run folder>): its saved config and newest valid
     # checkpoint are used, in that folder; see README "Resume". null = a new run.
     resume: str | None = None
@@ -256,9 +260,12 @@ RESUME_FREE_KEYS = ("resume", "progress")
 
 def register_schemas() -> None:
     """Store the root schema and every plugin's group schema in Hydra's ConfigStore."""
+    from smarl.improve import improve_schema
     from smarl.registry import load_plugins
 
-    ConfigStore.instance().store(name="smarl_schema", node=Config)
+    store = ConfigStore.instance()
+    store.store(name="smarl_schema", node=Config)
+    store.store(group="schema/improve", name="rollout", node=improve_schema())
     load_plugins()
 
 

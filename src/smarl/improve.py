@@ -45,15 +45,16 @@ This is beyond the thesis, which learns from one-step critics alone.
 
 from __future__ import annotations
 
+import copy
 import csv
 import json
 import math
 import sys
 import time
-from collections.abc import Callable, Sequence
-from dataclasses import asdict, dataclass, field, fields, replace
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import asdict, dataclass, field, fields, make_dataclass, replace
 from pathlib import Path
-from typing import Any
+from typing import Any, get_type_hints
 
 import torch
 from torch import Tensor, nn
@@ -607,7 +608,7 @@ def improve(run: str | Path, cfg: ImproveConfig, log: Callable[[str], None] = pr
     policy, n_choices = greedy_choice_policy(algo, spec, cfg)
     learner_heads(spec, n_choices, cfg)  # a head this env cannot take fails here, not later
     generator = torch.Generator().manual_seed(cfg.seed)
-    progress_path, rows_path = out / "progress.pt", out / "rounds.csv"
+    progress_path = out / "progress.pt"
     progress: dict[str, Any] = {"config": asdict(cfg), "done_steps": [], "step": 0, "round": -1}
     if progress_path.exists():
         progress = torch.load(progress_path, weights_only=False)
@@ -617,6 +618,7 @@ def improve(run: str | Path, cfg: ImproveConfig, log: Callable[[str], None] = pr
         progress["config"] = asdict(cfg)
         generator.set_state(progress["generator"])
         log(f"resuming {out}: step {progress['step']}, after round {progress['round']}")
+    rows_log = RoundsLog(out, len(progress.get("rows", [])))
     for saved in progress["done_steps"]:
         policy.steps.append(learner_heads(spec, n_choices, cfg, saved))
 
@@ -637,7 +639,7 @@ def improve(run: str | Path, cfg: ImproveConfig, log: Callable[[str], None] = pr
         base = evaluate("base (the run's greedy actors)", env)
         progress["base"] = base
         progress["rows"] = [_row(spec.names, {"step": 0, "round": -1, "labels": 0}, base)]
-        _write_rows(rows_path, progress["rows"])
+        rows_log.write(progress["rows"])
     for step in range(len(progress["done_steps"]), cfg.steps):
         if env.num_envs != cfg.at_step("copies", step):
             env = make_env(run_cfg, cfg.at_step("copies", step))
@@ -684,7 +686,7 @@ def improve(run: str | Path, cfg: ImproveConfig, log: Callable[[str], None] = pr
             for name, fit in zip(spec.names, fits, strict=True):
                 row.update({f"{key}_{name}": value for key, value in fit.items()})
             progress["rows"].append(_row(spec.names, row, result))
-            _write_rows(rows_path, progress["rows"])
+            rows_log.write(progress["rows"])
             score = sum(result["returns"]) / spec.n_roles
             if cfg.select == "best" and score > progress.get("best", {}).get("score", -math.inf):
                 states = [{k: v.clone() for k, v in h.state_dict().items()} for h in heads]
@@ -708,7 +710,7 @@ def improve(run: str | Path, cfg: ImproveConfig, log: Callable[[str], None] = pr
             row = {"step": step + 1, "round": "test", "labels": len(data["obs"][0])}
             row["selected_round"] = best["round"]
             progress["rows"].append(_row(spec.names, row, test))
-            _write_rows(rows_path, progress["rows"])
+            rows_log.write(progress["rows"])
             progress["last"] = test
         torch.save([h.state_dict() for h in heads], out / f"step_{step + 1}.pt")
         torch.save(data, out / f"labels_{step + 1}.pt")  # for offline probes of the fits
@@ -719,11 +721,12 @@ def improve(run: str | Path, cfg: ImproveConfig, log: Callable[[str], None] = pr
         torch.save(progress, progress_path)
     summary = {
         "config": asdict(cfg),
-        "roles": spec.names,
+        "roles": list(spec.names),
         "base": progress.get("base"),
         "improved": progress.get("last"),
     }
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
+    rows_log.close()
     return summary
 
 
@@ -764,13 +767,87 @@ def _row(names: Sequence[str], row: dict, result: dict) -> dict:
     return row
 
 
-def _write_rows(path: Path, rows: list[dict]) -> None:
-    """All rows so far (the base row lacks the fits' columns: left empty)."""
-    columns = list(dict.fromkeys(key for row in rows for key in row))
-    with path.open("w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=columns)
-        writer.writeheader()
-        writer.writerows(rows)
+class RoundsLog:
+    """``rounds.csv`` (all rows so far; the base row lacks the fits' columns, left empty) and
+    TensorBoard scalars in ``<out>/tb``: each row's numbers as ``improve/<column>`` against the
+    row's index (0: the base, then one per fit). A resumed run drops the events that a killed
+    process wrote after its last saved row."""
+
+    def __init__(self, out: Path, saved_rows: int) -> None:
+        from torch.utils.tensorboard import SummaryWriter
+
+        self.path, self.logged = out / "rounds.csv", saved_rows
+        self.writer = SummaryWriter(log_dir=str(out / "tb"), purge_step=saved_rows)
+
+    def write(self, rows: list[dict]) -> None:
+        columns = list(dict.fromkeys(key for row in rows for key in row))
+        with self.path.open("w", newline="") as f:
+            writer = csv.DictWriter(f, fieldnames=columns)
+            writer.writeheader()
+            writer.writerows(rows)
+        for index in range(self.logged, len(rows)):
+            for key, value in rows[index].items():
+                number = isinstance(value, int | float) and not isinstance(value, bool)
+                if number and key not in ("step", "round", "selected_round"):
+                    self.writer.add_scalar(f"improve/{key}", value, index)
+        self.logged = len(rows)
+        self.writer.flush()
+
+    def close(self) -> None:
+        self.writer.close()
+
+
+def improve_config(values: Mapping[str, Any]) -> ImproveConfig:
+    """:class:`ImproveConfig` from a config node (``smarl-run ... improve=rollout``, whose keys
+    ``improve.KEY=VALUE`` change): an unknown key or a value of the wrong type fails in one
+    line that names it."""
+    types = {f.name: str(f.type) for f in fields(ImproveConfig)}
+    integer = lambda v: isinstance(v, int) and not isinstance(v, bool)  # noqa: E731
+    checks: dict[str, tuple[Callable[[Any], bool], str]] = {
+        "int": (integer, "an integer"),
+        "float": (lambda v: integer(v) or isinstance(v, float), "a number"),
+        "str": (lambda v: isinstance(v, str), "a string"),
+        "list[int]": (lambda v: isinstance(v, list) and all(map(integer, v)), "a list of integers"),
+        "int | list[int]": (
+            lambda v: integer(v) or (isinstance(v, list) and all(map(integer, v))),
+            "an integer, or a list of one per step",
+        ),
+    }
+    for key, value in values.items():
+        if key not in types:
+            raise ConfigError(f"improve.{key} is not a setting; keys: {', '.join(types)}")
+        valid, what = checks[types[key]]
+        if not valid(value):
+            raise ConfigError(f"improve.{key} takes {what}, got {value!r}")
+    return ImproveConfig(**values)
+
+
+def improve_schema() -> type:
+    """:class:`ImproveConfig` as the Hydra schema of ``conf/improve/`` (a misspelt key or a
+    wrong type fails at composition): its fields, with the per-step keys (one value or a
+    list, which OmegaConf cannot type) as ``Any``, checked by :func:`improve_config`."""
+    hints = get_type_hints(ImproveConfig)
+    defaults = asdict(ImproveConfig())
+    return make_dataclass(
+        "ImproveSchema",
+        [
+            (
+                name,
+                Any if name in PER_STEP else hints[name],
+                field(default_factory=lambda v=defaults[name]: copy.deepcopy(v)),
+            )
+            for name in defaults
+        ],
+    )
+
+
+def check_improvable(values: Mapping[str, Any], env: BatchedEnv) -> ImproveConfig:
+    """What a run with ``improve=`` checks before it trains: the settings, and that its env
+    can copy its state (and, for ``head=entities``, has an entity block)."""
+    cfg = improve_config(values)
+    _require_state_copy(env)
+    learner_heads(env.spec, [cfg.levels**d + 1 for d in env.spec.act_dims], cfg)
+    return cfg
 
 
 def parse_args(argv: Sequence[str]) -> tuple[str, ImproveConfig]:

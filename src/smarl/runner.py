@@ -361,6 +361,10 @@ class Runner:
         self.eval_env = make_env(cfg, int(cfg.eval_episodes))
         self.spec = self.env.spec
         self.names = list(self.spec.names)
+        if cfg.improve is not None:  # checked before training, not after it
+            from smarl.improve import check_improvable
+
+            check_improvable(OmegaConf.to_container(cfg.improve), self.env)
         self.algo = make_algo(cfg, self.env)
         buffer_rng = torch.Generator(device=self.env.device)
         buffer_rng.manual_seed(int(cfg.seed) + 1)
@@ -677,5 +681,15 @@ def train(cfg: DictConfig, run_dir: str | Path, resume: bool = False) -> dict[st
     """Train as configured, writing everything into ``run_dir``; returns the summary.
 
     ``resume=True`` continues the run already in ``run_dir`` from its newest valid checkpoint.
+    With ``improve`` set (``improve=rollout``), the trained actors are then improved by
+    :func:`smarl.improve.improve` into ``<run_dir>/<improve.out>/`` (resumed there if it was
+    cut off), and its summary joins ``summary.json`` as ``improved``.
     """
-    return Runner(cfg, run_dir, resume=resume).train()
+    summary = Runner(cfg, run_dir, resume=resume).train()
+    if cfg.improve is not None:
+        from smarl.improve import improve, improve_config
+
+        settings = improve_config(OmegaConf.to_container(cfg.improve))
+        summary["improved"] = improve(run_dir, settings, log=lambda line: print(line, flush=True))
+        (Path(run_dir) / "summary.json").write_text(json.dumps(summary, indent=2))
+    return summary

@@ -9,6 +9,7 @@ defaults:
   - algo: maddpg
   - env: market
   - schedule: static
+  - improve: null   # improve=rollout: smarl-improve after training (conf/improve/rollout.yaml)
 
 seed: 0
 device: cpu

@@ -3,6 +3,8 @@
 # cadence (SPEC 6: many env steps per update), sized to this 2-core CPU (~2-4 minutes a run here):
 #   smarl-run algo=smarl env=highway_hard schedule=linear    # the design card's command
 #   smarl-run algo=maddpg env=highway_easy                   # the baseline
+#   smarl-run algo=maddpg env=highway_easy improve=rollout   # then smarl-improve: the learners
+#                                   that pass the obstacles (conf/improve/rollout.yaml; ~5 h here)
 # docs/highway.md has the ladder these settings were measured on, and which of the bicycle
 # variant's stabilisers (docs/highway-bicycle.md; +experiment=highway_bicycle) left and why.
 total_steps: 200000
