@@ -390,7 +390,7 @@ def test_cli_improves_a_trained_run_and_resumes(compose, tmp_path, monkeypatch) 
     resumes to the same rows as one never stopped; other settings in the folder are refused."""
     from test_highway_training import FAST
 
-    import smarl.improve
+    import smarl.improve.loop
     from smarl.runner import Runner
 
     run_dir = tmp_path / "run"
@@ -418,7 +418,7 @@ def test_cli_improves_a_trained_run_and_resumes(compose, tmp_path, monkeypatch) 
     assert [g.shape[1] for g in labels["gains"]] == [2**2 + 1] * 2  # levels=2, and the base
 
     fits = {"n": 0}
-    real_fit = smarl.improve.fit_head
+    real_fit = smarl.improve.loop.fit_head
 
     def stop_in_step_2(*a, **kw):  # two roles: fits 5 and 6 are step 2's round 0
         fits["n"] += 1
@@ -426,10 +426,10 @@ def test_cli_improves_a_trained_run_and_resumes(compose, tmp_path, monkeypatch) 
             raise KeyboardInterrupt
         return real_fit(*a, **kw)
 
-    monkeypatch.setattr(smarl.improve, "fit_head", stop_in_step_2)
+    monkeypatch.setattr(smarl.improve.loop, "fit_head", stop_in_step_2)
     with pytest.raises(KeyboardInterrupt):
         main([*args, "rounds=1", "steps=2", "out=stopped"])
-    monkeypatch.setattr(smarl.improve, "fit_head", real_fit)
+    monkeypatch.setattr(smarl.improve.loop, "fit_head", real_fit)
     main([*args, "rounds=1", "steps=2", "out=stopped"])
     untimed = lambda rows: [{k: v for k, v in r.items() if k != "seconds"} for r in rows]  # noqa: E731
     assert untimed(csv.DictReader((run_dir / "stopped" / "rounds.csv").open())) == untimed(whole)
@@ -458,8 +458,8 @@ def test_cli_improves_a_trained_run_and_resumes(compose, tmp_path, monkeypatch) 
             result.returns = [r + shift for r in result.returns]
         return result
 
-    monkeypatch.setattr(smarl.improve, "fit_head", record)
-    monkeypatch.setattr(smarl.improve, "run_episode", shifted)
+    monkeypatch.setattr(smarl.improve.loop, "fit_head", record)
+    monkeypatch.setattr(smarl.improve.loop, "run_episode", shifted)
     main([*args, "rounds=3", "steps=1", "select=best", "out=best"])
     monkeypatch.undo()
     rows = list(csv.DictReader((run_dir / "best" / "rounds.csv").open()))
