@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Issue 33's ladder with smarl-improve (docs/highway.md): for each case and seed, train the
 # 200k base run at the highway preset if it is not there, improve it with the highway recipe
-# (two policy-iteration steps: 6 DAgger rounds of 128 copies with one head per role, then 12
+# (`recipe=rollout`: conf/improve/rollout.yaml, what `smarl-run ... improve=rollout` runs;
+# two policy-iteration steps, 6 DAgger rounds of 128 copies with one head per role, then 12
 # of 512 copies with the mean of 3 heads, each step keeping its best-validated fit: the
 # strongest settings measured, docs/highway.md; resumes from its progress.pt), and copy the
 # small results (rounds.csv, summary.json) to results/highway/improve/<case>_s<seed>_recipe/.
@@ -30,7 +31,7 @@ cases=()
 while [ $# -gt 0 ] && [ "$1" != -- ]; do cases+=("$1"); shift; done
 [ $# -gt 0 ] && shift  # the --
 improve_keys=("$@")
-recipe=(steps=2 rounds=6,12 copies=128,512 ensemble=1,3 select=best out=recipe)
+recipe=(recipe=rollout out=recipe)
 out_name=recipe
 for key in "${improve_keys[@]}"; do
   case $key in out=*) out_name=${key#out=} ;; esac

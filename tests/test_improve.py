@@ -385,6 +385,25 @@ def test_bad_arguments_fail_in_one_line(capsys) -> None:
         parse_args(["run", "steps=2", "copies=4,many"])
 
 
+def test_a_recipe_is_read_from_the_config_group_that_smarl_run_selects() -> None:
+    """smarl-improve recipe=rollout takes conf/improve/rollout.yaml (improve=rollout's), and
+    keys given beside it win, wherever they stand."""
+    from omegaconf import OmegaConf
+
+    from smarl.cli import CONF_DIR
+
+    saved = OmegaConf.to_container(OmegaConf.load(CONF_DIR / "improve" / "rollout.yaml"))
+    del saved["defaults"]
+    _, cfg = parse_args(["run", "recipe=rollout"])
+    assert {key: getattr(cfg, key) for key in saved} == saved
+    _, cfg = parse_args(["run", "copies=64,256", "recipe=rollout"])
+    assert cfg.copies == [64, 256] and cfg.rounds == saved["rounds"]
+    with pytest.raises(
+        ConfigError, match="recipe=fast: no conf/improve/fast.yaml; recipes: rollout"
+    ):
+        parse_args(["run", "recipe=fast"])
+
+
 def test_cli_improves_a_trained_run_and_resumes(compose, tmp_path, monkeypatch) -> None:
     """End to end on a tiny highway run: the folder and its rows; a run stopped in round 1
     resumes to the same rows as one never stopped; other settings in the folder are refused."""
