@@ -157,6 +157,9 @@ def test_diagnostics_table_averages_the_leaders_diagnostics_over_training_and_se
         per_seed = [r.scalars[f"train/{name}/{r.roles[0]}"].values.mean() for r in runs]
         assert float(row[f"{name}_mean"]) == pytest.approx(np.mean(per_seed), rel=1e-6)
     assert "‖g_f‖₁" in result["markdown"].read_text()
+    # the run folders given one by one: the same table
+    again = diagnostics_table(find_runs(sweep), sweep / "diag_each")
+    assert again["csv"].read_text() == result["csv"].read_text()
 
 
 def test_eval_reproduces_the_runs_final_evaluation(sweep, capsys):

@@ -310,12 +310,13 @@ def write_tables(rows: Sequence[dict[str, Any]], csv_path: Path, md_path: Path, 
 DIAGNOSTICS = ("L_p", "L_f", "g_p_l1", "g_f_l1")  # train/<name>/<role>, SMARL's leaders
 
 
-def diagnostics_table(folder: str | Path, out: str | Path | None = None) -> dict[str, Any]:
-    """Tables 4.1/4.2: mean over training of each leader diagnostic, mean +- std over seeds."""
-    run_folders = find_runs(folder)
-    if not run_folders:
-        raise FileNotFoundError(f"no run folders (with .hydra/config.yaml and tb/) in {folder}")
-    runs = [load_run(path) for path in run_folders]
+def diagnostics_table(
+    folder: str | Path | Sequence[str | Path], out: str | Path | None = None
+) -> dict[str, Any]:
+    """Tables 4.1/4.2: mean over training of each leader diagnostic, mean +- std over seeds,
+    for the runs below ``folder`` (or below each of several folders, as :func:`plot_folder`)."""
+    folders = [folder] if isinstance(folder, str | Path) else list(folder)
+    runs = load_runs(folders, "train/L_p")
     keys, groups = make_groups(runs)
     rows = []
     for group in groups:
@@ -338,8 +339,8 @@ def diagnostics_table(folder: str | Path, out: str | Path | None = None) -> dict
             row[f"{name}_mean"], row[f"{name}_std"] = float(m), float(s)
         rows.append(row)
     if not rows:
-        raise ValueError(f"no run in {folder} logged SMARL's diagnostics (train/L_p, ...)")
-    out = Path(out) if out is not None else Path(folder) / "plots"
+        raise ValueError(f"no run in {folders[0]} logged SMARL's diagnostics (train/L_p, ...)")
+    out = Path(out) if out is not None else Path(folders[0]) / "plots"
     out.mkdir(parents=True, exist_ok=True)
     csv_path, md_path = out / "diagnostics.csv", out / "diagnostics.md"
     with open(csv_path, "w", newline="") as handle:
@@ -507,7 +508,7 @@ def main(argv: Sequence[str] | None = None) -> None:
     args = parser.parse_args(argv)
     try:
         if args.diagnostics:
-            result = diagnostics_table(args.folder[0], args.out)
+            result = diagnostics_table(args.folder, args.out)
             print(f"{result['runs']} runs in {result['groups']} groups")
             print(Path(result["markdown"]).read_text(), end="")
             return
