@@ -1,19 +1,19 @@
 #!/bin/bash
-# round 25+: issue 35's adaptive alpha on keep_away (3 seeds; round 24's chain passed its run
-# folder with an '=' that Hydra's override grammar refuses), then the particle reproduction's
-# remaining groups (issue 34), after issue 33's SMARL row at the thesis's settings (row.sh, 1M
-# steps); every step resumes from checkpoints
+# round 26: after keep_away's adaptive seed 0 (issue 35), issue 33's cost A/B (step 2 at 1024
+# copies and one head, against the recipe's 512 copies and 3 heads, whose fits take 87% of a
+# round), then issue 33's SMARL row at the thesis's settings and the particle reproduction's
+# remaining groups (issue 34); every step resumes
 cd /work/sweep
-while kill -0 19736 2>/dev/null; do sleep 30; done  # round 24's predator_prey linear s0, orphaned
-echo "=== keep_away adaptive $(date)"
-for s in 0 1 2; do
-  d=/work/thesis-runs/keep_away/adaptive/$s
-  [ -f $d/summary.json ] && continue
-  if [ -d $d/checkpoints ]; then nice -n 10 .venv/bin/smarl-run resume=$d
-  else nice -n 10 .venv/bin/smarl-run -m algo=smarl env=keep_away schedule=adaptive seed=$s \
-         checkpoint_interval=25000 hydra.sweep.dir=/work/thesis-runs/keep_away/adaptive \
-         hydra.sweep.subdir=$s; fi
-done
+while kill -0 27756 2>/dev/null; do sleep 30; done  # keep_away adaptive seed 0, orphaned
+d=/work/hw/easy_maddpg_s1 o=step2_c1024_e1
+if [ ! -f $d/$o/summary.json ]; then
+  echo "=== cost A/B $(date)"
+  cd /work/main
+  [ -f $d/$o/progress.pt ] || .venv/bin/python scripts/trials/redo_step.py $d entities_h16 $o rounds=12 copies=1024 ensemble=1 select=best
+  OMP_NUM_THREADS=1 nice -n 10 .venv/bin/smarl-improve $d steps=2 head=entities horizon=16 gain_clip=250 rounds=12 copies=1024 ensemble=1 select=best out=$o >> $d.$o.log 2>&1
+  out=results/highway/improve/easy_maddpg_s1_$o; mkdir -p $out && cp $d/$o/{rounds.csv,summary.json} $out/
+  cd /work/sweep
+fi
 echo "=== highway_row $(date)"  # issue 33 item 5: SMARL linear at the thesis's settings
 nice -n 5 /work/thesis-runs/row.sh
 for g in "predator_prey schedules" "predator_prey maddpg" "keep_away exact" "predator_prey exact"; do
