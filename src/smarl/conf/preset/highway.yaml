@@ -4,7 +4,7 @@
 #   smarl-run algo=smarl env=highway_hard schedule=linear    # the design card's command
 #   smarl-run algo=maddpg env=highway_easy                   # the baseline
 #   smarl-run algo=maddpg env=highway_easy improve=rollout   # then smarl-improve: the learners
-#                                   that pass the obstacles (conf/improve/rollout.yaml; ~5 h here)
+#                                   that pass the obstacles (conf/improve/rollout.yaml; ~1.5 h here)
 # docs/highway.md has the ladder these settings were measured on, and which of the bicycle
 # variant's stabilisers (docs/highway-bicycle.md; +experiment=highway_bicycle) left and why.
 total_steps: 200000
