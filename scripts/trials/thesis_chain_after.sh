@@ -2,7 +2,7 @@
 # after chain_r26.sh: issue 35's open runs (predator_prey, implicit with the Newton guard
 # against the policy path, SiLU critics for both, seed 0; the market matrix's seed 2 on both
 # paths), then issue 34's Tables 4.1/4.2 at N = 3 and 5; every step resumes
-while pgrep -f chain_r26.sh > /dev/null; do sleep 60; done
+while pgrep -f "chain_r2[67].sh" > /dev/null; do sleep 60; done
 cd /work/main
 for path in policy implicit; do
   d=/work/thesis-runs/implicit/predator_prey/$path
