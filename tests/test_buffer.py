@@ -37,10 +37,16 @@ def test_rows_keep_their_fields_together_and_wrap():
 
 
 def test_sampling_is_seeded():
-    a, b = (ReplayBuffer(SPEC, 50, generator=torch.Generator().manual_seed(3)) for _ in range(2))
-    for buf in (a, b):
+    a, b, c = (
+        ReplayBuffer(SPEC, 50, generator=torch.Generator().manual_seed(seed)) for seed in (3, 3, 4)
+    )
+    for buf in (a, b, c):
         add_rows(buf, 0, 40)
-    torch.testing.assert_close(a.sample(16).obs[0], b.sample(16).obs[0])
+    first = a.sample(16).obs[0]
+    torch.testing.assert_close(first, b.sample(16).obs[0])
+    # the seed is used: another seed draws other rows (a buffer that ignored ``generator``
+    # would draw the same rows from the default generator for every seed)
+    assert not torch.equal(first, c.sample(16).obs[0])
 
 
 def test_role_based_buffer_requires_and_stores_next_role():
@@ -58,9 +64,12 @@ def test_role_based_buffer_requires_and_stores_next_role():
 
 
 def test_state_dict_round_trip():
-    buf = ReplayBuffer(SPEC, 8)
+    buf = ReplayBuffer(SPEC, 8, generator=torch.Generator().manual_seed(5))
     add_rows(buf, 0, 6)
+    for _ in range(3):  # move the sampling generator off its seed: its state must travel too
+        buf.sample(5)
     other = ReplayBuffer(SPEC, 8)
     other.load_state_dict(buf.state_dict())
     assert other.pos == buf.pos and len(other) == len(buf)
-    torch.testing.assert_close(other.sample(5).obs[1], buf.sample(5).obs[1])
+    for _ in range(3):
+        torch.testing.assert_close(other.sample(5).obs[1], buf.sample(5).obs[1])

@@ -42,14 +42,16 @@ def test_overtaking_is_faster_and_scores_best(easy_figures):
     assert overtake["crash_rate"] < 0.25
 
 
+@pytest.mark.parametrize("easy_figures", [("author", "rate")], indirect=True)
 def test_the_lane_line_driver_passes_everything_on_the_easy_road(easy_figures):
     """Full throttle on the lane lines (issue 33): the near-optimal, almost constant policy of
-    highway_easy in the author's dynamics (6 cm to either side between centred obstacles)."""
+    highway_easy in the author's dynamics, the thesis's (6 cm to either side between centred
+    obstacles); the bicycle model's figures for it are not pinned."""
     lane_line, overtake = easy_figures["lane_line"], easy_figures["overtake"]
-    if easy_figures["dynamics"] == "author":
-        assert lane_line["crash_rate"] == 0.0 and lane_line["mean_forward_speed"] > 18.5
-        assert min(lane_line["return/leader"], lane_line["return/follower_1"]) > -15.0
-        assert lane_line["return/leader"] > overtake["return/leader"] + 30
+    assert easy_figures["dynamics"] == "author"
+    assert lane_line["crash_rate"] == 0.0 and lane_line["mean_forward_speed"] > 18.5
+    assert min(lane_line["return/leader"], lane_line["return/follower_1"]) > -15.0
+    assert lane_line["return/leader"] > overtake["return/leader"] + 30
 
 
 def test_the_lane_line_corridor_is_closed_on_the_hard_road():

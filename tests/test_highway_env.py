@@ -245,8 +245,7 @@ def test_render_draws_road_and_vehicles_by_role() -> None:
 
 
 def test_highway_env_reference_is_registered_and_runs() -> None:
-    reference = BENCH_REFERENCES.get("highway-env")
-    pytest.importorskip("highway_env")
+    reference = BENCH_REFERENCES.get("highway-env")  # highway-env is a dev dependency: no skip
     assert reference("highway_easy", 1, 3, 0) > 0.0
 
 

@@ -1,5 +1,6 @@
 """M3DDPG (SPEC 4; thesis eq. 2.9, 2.10): the worst-case perturbation checked by hand."""
 
+import math
 from dataclasses import dataclass
 
 import pytest
@@ -254,8 +255,11 @@ def test_m3ddpg_trains_end_to_end_on_the_market(compose, tmp_path):
     cfg = compose(["algo=m3ddpg", "algo.adv_eps=0.2", *SHORT_RUN])
     summary = train(cfg, tmp_path)
     assert summary["algo"] == "m3ddpg" and summary["updates"] > 0
+    # a smoke test (it trains, evaluates and reports finite figures); where M3DDPG ends is
+    # checked against its closed form below (slow: it needs 20k steps)
     quantities = summary["eval"]["info"]["quantities"]
-    assert len(quantities) == 2 and all(0.0 <= q <= 150.0 for q in quantities)
+    assert len(quantities) == 2 and all(math.isfinite(q) for q in quantities)
+    assert all(math.isfinite(r) for r in summary["eval"]["return_mean"])
 
 
 def minimax_cournot(n: int, demand: float, cost: float, q_max: float, adv_eps: float) -> float:

@@ -308,15 +308,23 @@ def test_render_draws_the_entities() -> None:
     assert green[:, 1].min() > 100
 
 
-def test_evaluation_info_counts_collisions_per_episode() -> None:
-    env = PredatorPreyEnv(PredatorPreyConfig(episode_length=3, num_obstacles=0), num_envs=2)
+@pytest.mark.parametrize(
+    ("positions", "touching_pairs"),
+    [
+        ([[0.0, 0.0], [0.01, 0.0], [3.0, 3.0], [-3.0, 3.0]], 1.0),  # one predator on the prey
+        ([[0.0, 0.0], [0.01, 0.0], [0.0, 0.01], [-3.0, 3.0]], 2.0),  # two: each pair counts
+        ([[0.0, 0.0], [1.0, 0.0], [3.0, 3.0], [-3.0, 3.0]], 0.0),  # none within reach
+    ],
+)
+def test_evaluation_info_counts_collisions_per_episode(positions, touching_pairs) -> None:
+    """A one-step episode: the metric is the number of touching (prey, predator) pairs after
+    the step (contact pushes apart, but not out of reach in one step)."""
+    env = PredatorPreyEnv(PredatorPreyConfig(episode_length=1, num_obstacles=0), num_envs=2)
     env.reset(seed=0)
     assert env.evaluation_info() == {}
-    on_top = t([[0.0, 0.0], [0.01, 0.0], [3.0, 3.0], [-3.0, 3.0]]).expand(2, -1, -1)
-    env.set_state(on_top, torch.zeros(2, 0, 2))
-    for _ in range(3):
-        env.step([torch.zeros(2, 2)] * 4)
-    assert env.evaluation_info()["collisions_per_episode"] >= 1.0
+    env.set_state(t(positions).expand(2, -1, -1), torch.zeros(2, 0, 2))
+    env.step([torch.zeros(2, 2)] * 4)
+    assert env.evaluation_info()["collisions_per_episode"] == touching_pairs
 
 
 @pytest.mark.parametrize("name", ["predator_prey", "keep_away"])

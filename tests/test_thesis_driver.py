@@ -21,6 +21,7 @@ TINY = [
     "warmup_steps=256",
     "batch_size=64",
     "eval_interval=256",
+    "checkpoint_interval=256",
     "eval_episodes=4",
     "progress=false",
 ]
@@ -48,11 +49,14 @@ def test_a_group_runs_resumes_and_plots(tmp_path: Path) -> None:
     again = [json.loads((job / "summary.json").read_text()) for job in jobs]
     assert again == first
 
-    # a job killed after a checkpoint resumes from it in its folder
+    # a job killed after its first checkpoint (step 256 of 512) resumes from it, exactly
     (jobs[1] / "summary.json").unlink()
+    for final in (jobs[1] / "checkpoints").glob(f"step_{512:012d}.*"):
+        final.unlink()
     thesis(tmp_path, "run", "market", "maddpg", "--", *TINY)
     resumed = json.loads((jobs[1] / "summary.json").read_text())
-    assert resumed["eval"] == first[1]["eval"] and "step_" in resumed["process"]["resumed_from"]
+    assert resumed["process"]["resumed_from"].endswith(f"step_{256:012d}.pt")
+    assert resumed["eval"] == first[1]["eval"]
 
     thesis(tmp_path, "plot", "market")
     results = tmp_path / "results" / "market"
