@@ -40,7 +40,7 @@ class ScheduleConfig:
 
 class Activation(str, Enum):
     """Hidden activation of actors and critics. Smooth ones make the critic's action-gradient
-    smooth, which the policy gradient needs to land on an equilibrium exactly (README "Market")."""
+    smooth, which the policy gradient needs to land on an equilibrium exactly (docs/market.md)."""
 
     elu = "elu"
     relu = "relu"  # the thesis's
@@ -221,7 +221,7 @@ class Config:
     # null = none. Envs whose state can be copied only (the highway).
     improve: Any = None
     # A run folder to continue (smarl-run resume=<run folder>): its saved config and newest valid
-    # checkpoint are used, in that folder; see README "Resume". null = a new run.
+    # checkpoint are used, in that folder; see docs/running.md "Resume". null = a new run.
     resume: str | None = None
 
 

@@ -27,7 +27,7 @@ checkpoint_interval: 0    # 0 = only at the end
 keep_checkpoints: 3
 progress: null            # null = progress bar only on a terminal
 torch_threads: 1         # small nets and batched envs are fastest on one thread here; 0 = torch default
-resume: null              # smarl-run resume=<run folder>: continue that run in place (README "Resume")
+resume: null              # smarl-run resume=<run folder>: continue that run in place (docs/running.md)
 
 hydra:
   # microseconds in the folder names: runs launched together in one second get folders of

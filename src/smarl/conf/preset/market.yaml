@@ -1,4 +1,4 @@
 # @package _global_
 # market: the root config's defaults (conf/config.yaml, the algo groups) are the market's, as
-# measured (README "Market"): nothing to change. The exact Stackelberg gradient is a variant,
+# measured (docs/market.md): nothing to change. The exact Stackelberg gradient is a variant,
 # +experiment=stackelberg_exact.

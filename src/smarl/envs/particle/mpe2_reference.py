@@ -21,7 +21,7 @@ EPISODE_LENGTH = 75  # as our envs (SPEC 5.2, 5.3)
 def mpe2_scenario(base: str) -> ModuleType:
     """The newest installed version of mpe2's scenario module ``base`` (``simple_tag`` ->
     ``mpe2.simple_tag_v4`` on mpe2 1.2, ``simple_tag_v3`` on 1.1): the physics, rewards and
-    observations our parity test checks are the same in both (README "Particle envs")."""
+    observations our parity test checks are the same in both (docs/particle.md)."""
     return import_env_module(f"mpe2.{base}")
 
 
