@@ -16,6 +16,8 @@ if [ ! -f $d/$o/summary.json ]; then
 fi
 echo "=== highway_row $(date)"  # issue 33 item 5: SMARL linear at the thesis's settings
 nice -n 5 /work/thesis-runs/row.sh
+echo "=== issue 35 $(date)"
+bash /work/thesis-runs/issue35.sh  # round 27: before the particle groups (a few hours; closes issue 35)
 for g in "predator_prey schedules" "predator_prey maddpg" "keep_away exact" "predator_prey exact"; do
   echo "=== $g $(date)"
   nice -n 10 .venv/bin/python scripts/thesis.py --runs /work/thesis-runs run --jobs 1 $g
