@@ -18,6 +18,10 @@ echo "=== highway_row $(date)"  # issue 33 item 5: SMARL linear at the thesis's 
 nice -n 5 /work/thesis-runs/row.sh
 echo "=== issue 35 $(date)"
 bash /work/thesis-runs/issue35.sh  # round 27: before the particle groups (a few hours; closes issue 35)
+echo "=== market thesis-affine, the 19 open cells $(date)"  # about 30 minutes
+(cd /work/main && nice -n 10 .venv/bin/python scripts/market_matrix.py results/market/thesis-affine \
+  --structures 0,1 0,0,1 0,1,1 0,1,2 0,0,0,1 0,0,1,1 0,0,1,2 0,1,1,1 0,1,1,2 0,1,2,2 0,1,2,3 0,0,0,1,1 0,0,1,1,1 0,1,1,1,1 0,1,1,2,2 0,1,2,2,2 \
+  --prices 120,12 60,20 1000,100 --seeds 0 1 2 --extra algo.follower_scale=alpha_over_m algo.follower_norm=unit)
 for g in "predator_prey schedules" "predator_prey maddpg" "keep_away exact" "predator_prey exact"; do
   echo "=== $g $(date)"
   nice -n 10 .venv/bin/python scripts/thesis.py --runs /work/thesis-runs run --jobs 1 $g
