@@ -530,6 +530,7 @@ def test_ghost_crashes_let_the_others_drive_on_until_every_learner_has_crashed()
     assert not step.truncated.item() and not env._ghost.any()  # the reset cleared the ghost
     env.set_state(**scene)  # a restored state clears the ghosts too
     env.step([torch.zeros(1, 2)] * 2)
+    assert env._ghost.any()  # the scene's crash made one
     env.load_state_dict(env.state_dict())
     assert not env._ghost.any()
     env.ghost_crashes = False  # the env's own rule: any crash ends the copy's episode
