@@ -1,11 +1,10 @@
 """M3DDPG (SPEC 4; thesis eq. 2.9, 2.10): the worst-case perturbation checked by hand."""
 
-import math
 from dataclasses import dataclass
 
 import pytest
 import torch
-from conftest import SHORT_RUN, make_algo, make_spec, random_batch
+from conftest import make_algo, make_spec, random_batch
 from torch.func import functional_call
 
 from smarl.algos.base import TrainContext
@@ -251,17 +250,6 @@ def test_bad_settings_fail_clearly(overrides, message):
         make_algo("m3ddpg", three_roles(), **overrides)
 
 
-def test_m3ddpg_trains_end_to_end_on_the_market(compose, tmp_path):
-    cfg = compose(["algo=m3ddpg", "algo.adv_eps=0.2", *SHORT_RUN])
-    summary = train(cfg, tmp_path)
-    assert summary["algo"] == "m3ddpg" and summary["updates"] > 0
-    # a smoke test (it trains, evaluates and reports finite figures); where M3DDPG ends is
-    # checked against its closed form below (slow: it needs 20k steps)
-    quantities = summary["eval"]["info"]["quantities"]
-    assert len(quantities) == 2 and all(math.isfinite(q) for q in quantities)
-    assert all(math.isfinite(r) for r in summary["eval"]["return_mean"])
-
-
 def minimax_cournot(n: int, demand: float, cost: float, q_max: float, adv_eps: float) -> float:
     """The symmetric fixed point of M3DDPG on the market (SPEC 5.1), all firms on one level.
 
@@ -280,25 +268,35 @@ def test_minimax_cournot_closed_form():
     assert minimax_cournot(2, 120, 12, 150, 0.36) == 27.0  # joint monopoly: (A - c) / 4 each
 
 
+SETTINGS = [  # the action box and critics the closed-form checks were measured with
+    "algo=m3ddpg",
+    "algo.model.activation=elu",
+    "algo.model.critic_hidden=[64,64]",
+    "env.q_max=150",  # adv_eps is in action units, so q_max sets delta
+    "env.reward_scale=1000",
+    "progress=false",
+]
+
+
+def test_m3ddpg_moves_from_cournot_nash_to_its_minimax_point(compose, tmp_path):
+    """6000 steps (about 15 s each): without the perturbation the firms end near Cournot-Nash
+    (36), with adv_eps = 0.2 near the minimax fixed point (31). Measured, seeds 0-2: 34.5-36.4
+    and 29.7-31.5; the slow test below holds the fixed point within 5% at 20k steps."""
+    means = {}
+    for adv_eps in (0.0, 0.2):
+        cfg = compose([*SETTINGS, f"algo.adv_eps={adv_eps}", "total_steps=6000"])
+        quantities = train(cfg, tmp_path / str(adv_eps))["eval"]["info"]["quantities"]
+        expected = minimax_cournot(2, 120.0, 12.0, 150.0, adv_eps)
+        assert quantities == pytest.approx([expected] * 2, rel=0.06), (adv_eps, quantities)
+        means[adv_eps] = sum(quantities) / 2
+    assert means[0.0] - means[0.2] > 3.0  # the perturbation, not noise, moved them
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("seed", [0, 1])
 def test_m3ddpg_on_the_market_reaches_the_minimax_fixed_point(compose, tmp_path, seed):
     """Measured (seeds 0, 1): 30.2/31.5 and 31.2/31.1 against 31 (Cournot-Nash 36)."""
-    cfg = compose(
-        [
-            "algo=m3ddpg",
-            "algo.adv_eps=0.2",
-            "algo.model.activation=elu",
-            "algo.model.critic_hidden=[64,64]",
-            "total_steps=20000",
-            f"seed={seed}",
-            "progress=false",
-            # the action box these figures were measured in (the market's default is now
-            # q_max = A - c = 108); adv_eps is in action units, so q_max sets delta
-            "env.q_max=150",
-            "env.reward_scale=1000",
-        ]
-    )
+    cfg = compose([*SETTINGS, "algo.adv_eps=0.2", "total_steps=20000", f"seed={seed}"])
     quantities = train(cfg, tmp_path)["eval"]["info"]["quantities"]
     expected = minimax_cournot(2, 120.0, 12.0, 150.0, 0.2)
     assert quantities == pytest.approx([expected] * 2, rel=0.05), quantities
