@@ -17,7 +17,7 @@ fi
 echo "=== highway_row $(date)"  # issue 33 item 5: SMARL linear at the thesis's settings
 nice -n 5 /work/thesis-runs/row.sh
 echo "=== issue 35 $(date)"
-bash /work/thesis-runs/issue35.sh  # round 27: before the particle groups (a few hours; closes issue 35)
+bash /work/thesis-runs/issue35.sh  # = scripts/trials/issue35_runs.sh; round 27: before the particle groups (a few hours; closes issue 35)
 echo "=== market thesis-affine, the 19 open cells $(date)"  # about 30 minutes
 (cd /work/main && nice -n 10 .venv/bin/python scripts/market_matrix.py results/market/thesis-affine \
   --structures 0,1 0,0,1 0,1,1 0,1,2 0,0,0,1 0,0,1,1 0,0,1,2 0,1,1,1 0,1,1,2 0,1,2,2 0,1,2,3 0,0,0,1,1 0,0,1,1,1 0,1,1,1,1 0,1,1,2,2 0,1,2,2,2 \
