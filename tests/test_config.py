@@ -70,6 +70,12 @@ def run_cli(*args, tmp_path):
         (["schedule=nope"], "Could not find 'schedule/nope'"),
         (["algo.actor_lr=-1"], "algo.actor_lr must be > 0, got -1.0"),
         (["algo=smarl", "algo.gamma=1.5"], "algo.gamma must be in [0, 1], got 1.5"),
+        (["algo.critic.l2=-1"], "algo.critic.l2 must be >= 0 (0 = off), got -1.0"),
+        (["algo.obs_norm_clip=0"], "algo.obs_norm_clip must be > 0, got 0.0"),
+        (
+            ["algo/exploration=param_noise", "algo.exploration.groups=3", "num_envs=64"],
+            "algo.exploration.groups (3) must divide num_envs (64)",
+        ),
         (["device=cuda:99"], "device='cuda:99': "),  # CPU build or too few GPUs: one line
         (["device=mps"], "device='mps' is not supported; valid: cpu, cuda"),
     ],

@@ -5,7 +5,8 @@ algorithm's own."""
 import math
 
 import pytest
-from conftest import SHORT_RUN
+import torch
+from conftest import SHORT_RUN, make_algo, make_spec, random_batch
 
 from smarl.diagnose import critic_diagnostics, main
 from smarl.runner import train
@@ -37,3 +38,19 @@ def test_diagnostics_of_a_short_run(compose, tmp_path, capsys, overrides):
     main([str(tmp_path), "--rows", "100"])
     printed = capsys.readouterr().out
     assert "100 replay rows" in printed and all(name in printed for name in roles)
+
+
+@pytest.mark.parametrize(
+    ("name", "overrides"),
+    [("m3ddpg", {"adv_eps": 0.2}), ("maddpg", {"critic": {"twin": True}}), ("smarl", {})],
+)
+def test_reported_bootstrap_values_are_the_targets_own(name, overrides):
+    """q_next is what the TD target bootstraps from: M3DDPG's perturbed joint action (eq. 2.10)
+    and the twin critics' minimum included (y = r + gamma (1 - done) q_next, exactly)."""
+    spec = make_spec([0, 1])
+    algo = make_algo(name, spec, **overrides)
+    batch = random_batch(spec, 64)
+    estimates = algo.critic_estimates(batch)
+    implied = batch.reward + algo.cfg.gamma * (1.0 - batch.done) * estimates["q_next"].T
+    torch.testing.assert_close(estimates["target"], implied)
+    torch.testing.assert_close(estimates["target"], algo.critic_target(batch))

@@ -363,6 +363,10 @@ def test_bad_arguments_fail_in_one_line(capsys) -> None:
         parse_args(["run", "rounds=many"])
     with pytest.raises(ConfigError, match="levels must be >= 2"):
         parse_args(["run", "levels=1"])
+    with pytest.raises(ConfigError, match="gain_clip must be > 0"):
+        parse_args(["run", "gain_clip=-1"])  # clamp(1, -1) would map every target to -1
+    with pytest.raises(ConfigError, match=r"gamma must be in \[0, 1\], got 1.5"):
+        parse_args(["run", "gamma=1.5"])
     with pytest.raises(SystemExit, match="smarl-improve: error: usage"):
         main([])
     run, cfg = parse_args(["some/run", "hidden=[64,64]", "margin=0.25"])

@@ -90,6 +90,16 @@ def atomic_write_bytes(path: Path, data: bytes) -> None:
     _fsync_dir(path.parent)
 
 
+def save_atomic(obj: Any, path: Path) -> bytes:
+    """``torch.save(obj, path)`` such that a kill mid-write leaves the old file, not half a new
+    one; returns the bytes written."""
+    buffer = io.BytesIO()
+    torch.save(obj, buffer)
+    data = buffer.getvalue()
+    atomic_write_bytes(Path(path), data)
+    return data
+
+
 def checkpoint_path(folder: Path, env_steps: int) -> Path:
     return folder / f"step_{env_steps:012d}.pt"
 
@@ -102,11 +112,8 @@ def save_checkpoint(folder: str | Path, state: dict[str, Any], env_steps: int, k
     """
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
-    buffer = io.BytesIO()
-    torch.save(state, buffer)
-    data = buffer.getvalue()
     path = checkpoint_path(folder, env_steps)
-    atomic_write_bytes(path, data)
+    data = save_atomic(state, path)
     sidecar = {
         "format": FORMAT,
         "version": FORMAT_VERSION,

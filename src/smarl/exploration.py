@@ -13,10 +13,11 @@ each registered in :data:`smarl.registry.EXPLORATIONS` with its config dataclass
   ``xi ~ N(0, I)``, and ``sigma`` is adapted so that the action-space distance between the
   perturbed and the unperturbed policy tracks a target ``delta``.
 
-Both implement :class:`Exploration`: ``begin_step()`` once per exploring rollout step (one step of
-every env copy), then ``action(role, actor, policy_input)`` per role, level by level, so that the
-perturbed actor of role ``i`` stands in for actor ``i`` inside :meth:`Hierarchy.cascade` (SMARL's
-followers then see their leaders' *executed*, perturbed actions, SPEC 3.1).
+All three implement :class:`Exploration`: ``begin_step()`` once per exploring rollout step
+(one step of every env copy), then ``action(role, actor, policy_input)`` per role, level by
+level, so that the perturbed actor of role ``i`` stands in for actor ``i`` inside
+:meth:`Hierarchy.cascade` (SMARL's followers then see their leaders' *executed*, perturbed
+actions, SPEC 3.1).
 """
 
 from __future__ import annotations
@@ -185,7 +186,10 @@ class OrnsteinUhlenbeckNoise(GaussianActionNoise):
     per-step noise averages out before it moves the integrated state; a correlated excursion
     lasts about ``1 / theta`` steps (stationary std ``sigma / sqrt(2 theta - theta^2)``), long
     enough to, e.g., take a car that brakes fully back to a positive acceleration.
-    ``sigma_t`` is annealed as in :class:`GaussianActionNoise`.
+    ``sigma_t`` is annealed as in :class:`GaussianActionNoise`. The state is kept per role
+    slot and env copy and is not reset when an episode ends: a new episode starts with the
+    last one's excursion, which decays within about ``1 / theta`` steps; where roles follow
+    positions (the highway), the car that takes a role also takes its noise.
     """
 
     def __init__(
@@ -209,7 +213,8 @@ class OrnsteinUhlenbeckNoise(GaussianActionNoise):
         state = self.states.get(role)
         if state is None or state.shape != action.shape:
             state = torch.zeros_like(action)
-        state = state.mul(1.0 - self.theta).add_(self.noise(action))
+        # a resumed run's states come from a CPU checkpoint (a no-op on the run's own device)
+        state = state.to(action.device).mul(1.0 - self.theta).add_(self.noise(action))
         self.states[role] = state
         return self.perturb(action, state)
 
@@ -243,7 +248,10 @@ class AdaptiveParameterNoise(Exploration):
       whole run). ``groups`` must divide ``B``; a few groups bound the memory (``groups`` copies
       of the actor's weights) for large networks and many copies.
     * **Resampling**: fresh ``xi`` every ``resample_interval`` exploring steps (the env's episode
-      length by default: one perturbation per episode, as in Plappert et al.).
+      length by default, Plappert et al.'s one perturbation per episode). The periods count
+      exploring steps only, so they line up with episodes only where every episode runs its
+      full length and the uniform warm-up steps fill whole episodes; elsewhere (the highway's
+      crashes, a warm-up of a fraction of an episode) a perturbation spans parts of two.
     * **Adaptation** (Plappert et al., sec. 3): after every exploring step, with ``d`` the
       distance (:func:`action_distance`) between perturbed and unperturbed actions on the inputs
       just acted on (all copies), ``sigma <- sigma * alpha`` if ``d <= delta`` else
@@ -370,7 +378,11 @@ class AdaptiveParameterNoise(Exploration):
         self.generator.set_state(state["generator"])
         self.sigma = state["sigma"].clone()
         self.last_distance = state["last_distance"].clone()
-        self.xi = [None if d is None else {k: v.clone() for k, v in d.items()} for d in state["xi"]]
+        # the checkpoint is read onto the CPU: the directions go back beside their actor's weights
+        self.xi = [
+            None if d is None else {k: v.to(next(actor.parameters()).device) for k, v in d.items()}
+            for actor, d in zip(self.actors, state["xi"], strict=True)
+        ]
         self.xi_period = [int(k) for k in state["xi_period"]]
         self.steps = int(state["steps"])
         self.env_steps = int(state["env_steps"])

@@ -118,5 +118,18 @@ class NStepWindow:
             ]
         }
 
-    def load_state_dict(self, state: dict[str, Any]) -> None:
-        self.window = [StepRecord(**record) for record in state["records"]]
+    def load_state_dict(self, state: dict[str, Any], device: str | torch.device = "cpu") -> None:
+        """Restore the window onto ``device`` (checkpoints are read onto the CPU)."""
+        self.window = [
+            StepRecord(**{key: _to(value, device) for key, value in record.items()})
+            for record in state["records"]
+        ]
+
+
+def _to(value: Any, device: str | torch.device) -> Any:
+    """A record field (a tensor, a list of tensors or None) on ``device``."""
+    if isinstance(value, Tensor):
+        return value.to(device)
+    if isinstance(value, list):
+        return [v.to(device) for v in value]
+    return value

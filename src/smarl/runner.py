@@ -89,6 +89,11 @@ def validate(cfg: DictConfig) -> None:
     for key in ("log_interval", "eval_interval", "checkpoint_interval"):
         if cfg[key] < 0 or (key == "log_interval" and cfg[key] == 0):
             raise ConfigError(f"{key} must be {'>= 1' if key == 'log_interval' else '>= 0'}")
+    groups = OmegaConf.select(cfg, "algo.exploration.groups", default=0)
+    if groups and cfg.num_envs % groups:  # parameter noise: each group a block of copies
+        raise ConfigError(
+            f"algo.exploration.groups ({groups}) must divide num_envs ({cfg.num_envs})"
+        )
     check_device(str(cfg.device))
 
 
@@ -225,8 +230,9 @@ class MetricAccumulator:
     def state_dict(self) -> dict[str, Tensor]:
         return {key: torch.stack(values) for key, values in self.values.items()}
 
-    def load_state_dict(self, state: dict[str, Tensor]) -> None:
-        self.values = {key: list(stacked.unbind(0)) for key, stacked in state.items()}
+    def load_state_dict(self, state: dict[str, Tensor], device: str | torch.device = "cpu") -> None:
+        """Restore the window's values onto ``device`` (checkpoints are read onto the CPU)."""
+        self.values = {key: list(stacked.to(device).unbind(0)) for key, stacked in state.items()}
 
 
 class RateMeter:
@@ -439,15 +445,15 @@ class Runner:
         check_same_run(state["config"], config_container(self.cfg), where or self.run_dir)
         self.algo.load_state_dict(state["algo"])
         self.buffer.load_state_dict(state["buffer"])
+        device = self.env.device
         if self.nstep is not None:
-            self.nstep.load_state_dict(state["nstep"])
+            self.nstep.load_state_dict(state["nstep"], device)
         self.env.load_state_dict(state["env"])
         self.eval_env.load_state_dict(state["eval_env"])
         self.warmup_rng.set_state(state["warmup_rng"])
-        device = self.env.device
         self.obs = None if state["obs"] is None else [o.to(device) for o in state["obs"]]
         self.episodes.load_state_dict(state["episodes"])
-        self.metrics.load_state_dict(state["metrics"])
+        self.metrics.load_state_dict(state["metrics"], device)
         loop = state["loop"]
         self.env_steps, self.updates = int(loop["env_steps"]), int(loop["updates"])
         self.next_log, self.next_eval = loop["next_log"], loop["next_eval"]

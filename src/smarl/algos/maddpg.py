@@ -173,7 +173,8 @@ class MADDPG(Algorithm):
         return torch.tensor([float(f) for f in scale], device=self.device)
 
     def check_update_settings(self) -> None:
-        """One clear error for an invalid setting (learning rates, actor init, TD3, critic loss)."""
+        """One clear error for an invalid setting (learning rates, actor init, TD3, critic loss,
+        critic L2, the observation clip)."""
         cfg = self.cfg
         for key in ("actor_lr", "critic_lr"):
             if not getattr(cfg, key) > 0:
@@ -200,6 +201,10 @@ class MADDPG(Algorithm):
             raise ConfigError(f"algo.critic.policy_delay must be >= 1, got {critic.policy_delay}")
         if critic.huber_delta <= 0:
             raise ConfigError(f"algo.critic.huber_delta must be > 0, got {critic.huber_delta}")
+        if critic.l2 < 0:
+            raise ConfigError(f"algo.critic.l2 must be >= 0 (0 = off), got {critic.l2}")
+        if not cfg.obs_norm_clip > 0:
+            raise ConfigError(f"algo.obs_norm_clip must be > 0, got {cfg.obs_norm_clip}")
 
     def make_bootstrap_bounds(self) -> tuple[float, float] | None:
         """``algo.critic.bound_bootstrap``: the range of a discounted return, from the rewards."""
@@ -351,14 +356,25 @@ class MADDPG(Algorithm):
             # no row bootstraps (one-step episodes: the market): y = r exactly, and the target
             # networks' pass, a third of a critic update, is skipped
             return batch.reward
+        return self.td_target(batch, self.bootstrap_values(batch))
+
+    @torch.no_grad()
+    def bootstrap_values(self, batch: Batch) -> Tensor:
+        """``Q'_k(x', a')`` for every role ``k`` of ``t+1``, ``[B, N]``: the target actors act
+        (after M3DDPG's perturbation, eq. 2.10), the smaller of twin critics (clipped double-Q),
+        inside ``bootstrap_bounds`` when set."""
         next_obs = self.normalise_obs(reorder_to_next_roles(batch.next_obs, batch.next_role))
         next_actions = self.target_actions(next_obs)
         joint = self.joint_actions([next_actions] * self.n)
         joint = self.adversarial_joint(self.target_critic, next_obs, joint)  # M3DDPG eq. 2.10
-        # [B, N]; with twin critics the smaller of the two (clipped double-Q)
         q_next = self.critic_heads(self.target_critic, next_obs, joint).amin(dim=0).T
         if self.bootstrap_bounds is not None:
             q_next = q_next.clamp(*self.bootstrap_bounds)
+        return q_next
+
+    def td_target(self, batch: Batch, q_next: Tensor) -> Tensor:
+        """``y_i = r_i + gamma (1 - done_i) Q'_j``, ``j`` role ``i``'s agent's role at ``t+1``."""
+        not_done = 1.0 - batch.done
         if batch.next_role is not None:
             q_next = q_next.gather(1, batch.next_role)
         # gamma, or gamma^m for n-step rows (smarl.nstep: r is then an m-step reward sum)
@@ -454,14 +470,10 @@ class MADDPG(Algorithm):
     def critic_estimates(self, batch: Batch) -> dict[str, Tensor]:
         """See :meth:`Algorithm.critic_estimates`; ``batch`` holds raw observations."""
         batch = Batch(**{**vars(batch), "obs": self.normalise_obs(batch.obs)})
-        target = self.critic_target(batch)
+        q_next = self.bootstrap_values(batch)  # the very values (and noise) the targets use
+        target = self.td_target(batch, q_next)
         q = self.critic_values(self.critic, batch.obs, self.joint_actions([batch.act] * self.n))
-        next_obs = self.normalise_obs(reorder_to_next_roles(batch.next_obs, batch.next_role))
-        next_actions = self.target_actions(next_obs)
-        heads = self.critic_heads(
-            self.target_critic, next_obs, self.joint_actions([next_actions] * self.n)
-        )
-        return {"target": target, "q": q, "q_next": heads.amin(dim=0)}
+        return {"target": target, "q": q, "q_next": q_next.T}
 
     def state_dict(self) -> dict[str, Any]:
         return {

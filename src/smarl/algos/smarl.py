@@ -276,7 +276,10 @@ class SMARL(MADDPG):
             g_f = normalise(grads_f[i], self.norm)
             grads.append([gp + scale * gf for gp, gf in zip(grads_p[i], g_f, strict=True)])
 
-        # SPEC 3.5 diagnostics, per role; NaN for the roles that lead nobody.
+        # SPEC 3.5 diagnostics, per role; NaN for the roles that lead nobody. g_p is the primary
+        # gradient as applied, so it includes the pre-activation regulariser's (MADDPG's actor
+        # loss carries it too); L_p is the critic term alone.
+        # two differ little.
         leads = torch.tensor([bool(f) for f in self.hierarchy.followers], device=loss_p.device)
 
         def leaders_only(values: Tensor) -> Tensor:

@@ -64,11 +64,15 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import torch
 from torch import Tensor
 
 from smarl.envs.highway_motion import MotionModel
+
+if TYPE_CHECKING:
+    from smarl.envs.highway import HighwayConfig, HighwayEnv
 
 INACTIVE_X = -1.0e6  # m: where an obstacle slot not in use waits
 
@@ -113,7 +117,7 @@ class AuthorDynamics:
     check_first_substep: bool = True
 
 
-def lateral_limit(cfg) -> float:
+def lateral_limit(cfg: HighwayConfig) -> float:
     """The clamp's upper end, ``author.y_max`` or (null) the road's width less 0.5 m."""
     y_max = cfg.author.y_max
     return cfg.n_lanes * cfg.lane_width - 0.5 if y_max is None else float(y_max)
@@ -127,7 +131,7 @@ class AuthorModel(MotionModel):
     observe_leader_controls = True  # SPEC 5.4, the author's scenario_sorted.py
     obstacle_observation = "per_lane"  # the author's scenario_sorted.py
 
-    def __init__(self, env) -> None:
+    def __init__(self, env: HighwayEnv) -> None:
         super().__init__(env)
         cfg, dev = env.cfg, env.device
         self.streams = cfg.n_obstacles
@@ -141,15 +145,15 @@ class AuthorModel(MotionModel):
         self.y_max = lateral_limit(cfg)
 
     @staticmethod
-    def constants(cfg) -> AuthorDynamics:
+    def constants(cfg: HighwayConfig) -> AuthorDynamics:
         return cfg.author
 
     @staticmethod
-    def obstacle_slots(cfg) -> int:
+    def obstacle_slots(cfg: HighwayConfig) -> int:
         return cfg.n_obstacles * cfg.author.slots_per_obstacle
 
     @staticmethod
-    def problems(cfg) -> list[str]:
+    def problems(cfg: HighwayConfig) -> list[str]:
         author, problems = cfg.author, []
         road_width = cfg.n_lanes * cfg.lane_width
         y_max = lateral_limit(cfg)
@@ -172,8 +176,6 @@ class AuthorModel(MotionModel):
             problems.append(
                 f"author.start_x and author.start_lane need n_agents = {cfg.n_agents} entries"
             )
-        if any(not 0 <= lane < cfg.n_lanes for lane in author.start_lane[: cfg.n_agents]):
-            problems.append("author.start_lane entries must lie in [0, n_lanes)")
         if author.obstacle_spawn_min > author.obstacle_spawn_max:
             problems.append("author.obstacle_spawn_min must not exceed author.obstacle_spawn_max")
         if author.slots_per_obstacle < 1:

@@ -28,11 +28,15 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import torch
 from torch import Tensor
 
 from smarl.envs.highway_motion import MotionModel
+
+if TYPE_CHECKING:
+    from smarl.envs.highway import HighwayConfig, HighwayEnv
 
 
 @dataclass
@@ -89,22 +93,22 @@ class BicycleModel(MotionModel):
     observe_leader_controls = False  # the observation as it was
     obstacle_observation = "nearest"
 
-    def __init__(self, env) -> None:
+    def __init__(self, env: HighwayEnv) -> None:
         super().__init__(env)
         self.half_length = 0.5 * self.vehicle_length
         self.half_width = 0.5 * self.vehicle_width
         self.rear_to_cg = 0.5 * env.cfg.wheelbase  # l_r
 
     @staticmethod
-    def constants(cfg) -> BicycleDynamics:
+    def constants(cfg: HighwayConfig) -> BicycleDynamics:
         return cfg.bicycle
 
     @staticmethod
-    def obstacle_slots(cfg) -> int:
+    def obstacle_slots(cfg: HighwayConfig) -> int:
         return cfg.n_obstacles  # every obstacle is always on the road
 
     @staticmethod
-    def problems(cfg) -> list[str]:
+    def problems(cfg: HighwayConfig) -> list[str]:
         bicycle = cfg.bicycle
         problems = []
         if bicycle.obstacle_spawn_min > bicycle.obstacle_spawn_max:

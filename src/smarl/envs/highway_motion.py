@@ -20,6 +20,8 @@ from torch import Tensor
 
 if TYPE_CHECKING:
     from smarl.envs.highway import HighwayConfig, HighwayEnv
+    from smarl.envs.highway_author import AuthorDynamics
+    from smarl.envs.highway_bicycle import BicycleDynamics
 
 
 def descending_ranks(values: Tensor) -> Tensor:
@@ -65,7 +67,7 @@ class MotionModel(ABC):
     # ------------------------------------------------------------------ before the state
     @staticmethod
     @abstractmethod
-    def constants(cfg: HighwayConfig):
+    def constants(cfg: HighwayConfig) -> AuthorDynamics | BicycleDynamics:
         """This model's block of ``cfg`` (``cfg.author`` or ``cfg.bicycle``)."""
 
     @staticmethod

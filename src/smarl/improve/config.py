@@ -88,6 +88,13 @@ class ImproveConfig:
             raise ConfigError(f"other_crash must be ghost or complete, got {self.other_crash!r}")
         if self.head not in ("mlp", "entities"):
             raise ConfigError(f"head must be mlp or entities, got {self.head!r}")
+        if not self.lr > 0 or not self.gain_clip > 0 or self.margin < 0:
+            raise ConfigError(
+                f"lr and gain_clip must be > 0 and margin >= 0, got lr={self.lr}, "
+                f"gain_clip={self.gain_clip}, margin={self.margin}"
+            )
+        if not 0.0 <= self.gamma <= 1.0:
+            raise ConfigError(f"gamma must be in [0, 1], got {self.gamma}")
         if self.select not in ("last", "best"):
             raise ConfigError(f"select must be last or best, got {self.select!r}")
 

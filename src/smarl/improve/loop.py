@@ -15,11 +15,12 @@ from typing import Any
 import torch
 
 from smarl.algos.base import Algorithm
+from smarl.checkpoint import save_atomic
 from smarl.config import ConfigError
 from smarl.envs.base import BatchedEnv
 from smarl.improve.config import ImproveConfig, improve_config
 from smarl.improve.learners import fit_head, learner_heads
-from smarl.improve.policy import ChoicePolicy, greedy_choice_policy
+from smarl.improve.policy import ChoicePolicy, choice_counts, greedy_choice_policy
 from smarl.improve.rollout import RolloutLabeller, require_state_copy, run_episode
 
 
@@ -34,6 +35,7 @@ def load_run(
 
     checkpoint, state = find_checkpoint(path)
     cfg = typed_config(with_env_overrides(state["config"], env_overrides))
+    cfg.device = "cpu"  # the improvement's rollouts, labels and learners live on the CPU
     env = make_env(cfg, copies)
     algo = make_algo(cfg, env)
     load_policies(algo, state["algo"], env_overrides)
@@ -62,7 +64,7 @@ def load_improved(
     saved = (
         json.loads(summary.read_text())["config"]
         if summary.is_file()
-        else torch.load(folder / "progress.pt", weights_only=False)["config"]
+        else torch.load(folder / "progress.pt", weights_only=True)["config"]
     )
     known = {f.name for f in fields(ImproveConfig)}
     cfg = ImproveConfig(**{k: v for k, v in saved.items() if k in known})
@@ -70,7 +72,7 @@ def load_improved(
     policy, n_choices = greedy_choice_policy(algo, env.spec, cfg)
     step = 1
     while (folder / f"step_{step}.pt").is_file():
-        states = torch.load(folder / f"step_{step}.pt", weights_only=False)
+        states = torch.load(folder / f"step_{step}.pt", weights_only=True)
         # runs saved before `head` was a setting hold MLP heads: the state's keys say which
         head = "entities" if any("encoder." in key for key in states[0]) else "mlp"
         heads = learner_heads(env.spec, n_choices, replace(cfg, head=head), states)
@@ -84,7 +86,7 @@ def check_improvable(values: Mapping[str, Any], env: BatchedEnv) -> ImproveConfi
     can copy its state (and, for ``head=entities``, has an entity block)."""
     cfg = improve_config(values)
     require_state_copy(env)
-    learner_heads(env.spec, [cfg.levels**d + 1 for d in env.spec.act_dims], cfg)
+    learner_heads(env.spec, choice_counts(env.spec, cfg.levels), cfg)
     return cfg
 
 
@@ -105,7 +107,7 @@ def improve(run: str | Path, cfg: ImproveConfig, log: Callable[[str], None] = pr
     progress_path = out / "progress.pt"
     progress: dict[str, Any] = {"config": asdict(cfg), "done_steps": [], "step": 0, "round": -1}
     if progress_path.exists():
-        progress = torch.load(progress_path, weights_only=False)
+        progress = torch.load(progress_path, weights_only=True)
         # a key added to ImproveConfig after the run was saved resumes at its default
         if asdict(ImproveConfig()) | progress["config"] != asdict(cfg):
             raise ConfigError(f"{out} holds a run with other settings; use out=...")
@@ -193,7 +195,7 @@ def improve(run: str | Path, cfg: ImproveConfig, log: Callable[[str], None] = pr
                 last=result,
                 generator=generator.get_state(),
             )
-            torch.save(progress, progress_path)
+            save_atomic(progress, progress_path)
         if cfg.select == "best":
             best = progress.pop("best")
             for head, state in zip(heads, best["heads"], strict=True):
@@ -206,13 +208,13 @@ def improve(run: str | Path, cfg: ImproveConfig, log: Callable[[str], None] = pr
             progress["rows"].append(_row(spec.names, row, test))
             rows_log.write(progress["rows"])
             progress["last"] = test
-        torch.save([h.state_dict() for h in heads], out / f"step_{step + 1}.pt")
-        torch.save(data, out / f"labels_{step + 1}.pt")  # for offline probes of the fits
+        save_atomic([h.state_dict() for h in heads], out / f"step_{step + 1}.pt")
+        save_atomic(data, out / f"labels_{step + 1}.pt")  # for offline probes of the fits
         progress["done_steps"].append([h.state_dict() for h in heads])
         progress.update(
             step=step + 1, round=-1, data=None, heads=None, generator=generator.get_state()
         )
-        torch.save(progress, progress_path)
+        save_atomic(progress, progress_path)
     summary = {
         "config": asdict(cfg),
         "roles": list(spec.names),

@@ -25,6 +25,12 @@ def action_grid(act_dim: int, levels: int) -> Tensor:
     return torch.cartesian_prod(*([axis] * act_dim)).reshape(-1, act_dim)
 
 
+def choice_counts(spec: EnvSpec, levels: int) -> list[int]:
+    """Choices per role: the ``levels**act_dim`` constant actions of :func:`action_grid` and
+    the base."""
+    return [levels**d + 1 for d in spec.act_dims]
+
+
 def pick(gains: Tensor, margin: float, base: Tensor | None = None) -> Tensor:
     """``[B]`` decisions from ``[B, C]`` gains (the last column is the base): the best constant
     action where it beats the base by ``margin``, else the base's decision ``base`` (BASE, the
@@ -91,4 +97,4 @@ def greedy_choice_policy(
     grids = [action_grid(d, cfg.levels) for d in spec.act_dims]
     actor = lambda obs: algo.act(obs, explore=False)  # noqa: E731
     policy = ChoicePolicy(actor, grids, cfg.decision_interval, cfg.margin)
-    return policy, [g.shape[0] + 1 for g in grids]
+    return policy, choice_counts(spec, cfg.levels)
