@@ -148,6 +148,7 @@ def smarl_with_known_critics(response: str, curvature: float, k: float = -0.6):
         primary_followers="response",
         actor_preact_reg=0.0,
         follower_response=response,
+        implicit_max_newton_step=None,  # the actors stand away from the critics' argmax
     )
     algo.actors.double()
     algo.critic = KnownCritics(k, curvature)
@@ -219,3 +220,18 @@ def test_implicit_with_relu_critics_is_refused_in_one_line() -> None:
         model={"activation": "relu", "critic_activation": "silu"},
         follower_response="implicit",
     )
+
+
+def test_the_newton_guard_is_on_by_default_and_must_be_positive() -> None:
+    from conftest import make_algo, make_spec
+
+    from smarl.config import ConfigError
+
+    spec = make_spec([0, 1], obs_dims=[3, 2], act_dims=[1, 1])
+    smooth = {"activation": "silu"}
+    algo = make_algo("smarl", spec, model=smooth, follower_response="implicit")
+    assert algo.cfg.implicit_max_newton_step == 0.1
+    with pytest.raises(ConfigError, match="implicit_max_newton_step must be > 0"):
+        make_algo(
+            "smarl", spec, model=smooth, follower_response="implicit", implicit_max_newton_step=0.0
+        )

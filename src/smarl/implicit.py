@@ -89,9 +89,8 @@ def implicit_slopes(
         ok &= good
         # singular or indefinite blocks are replaced by -I so that the solve stays finite;
         # their samples are flagged in ``ok`` and never used
-        safe = torch.where(
-            good[:, None, None], hessian, -torch.eye(len(own_cols)).expand_as(hessian)
-        )
+        eye_s = torch.eye(len(own_cols), dtype=hessian.dtype, device=hessian.device)
+        safe = torch.where(good[:, None, None], hessian, -eye_s.expand_as(hessian))
         level_slope = -torch.linalg.solve(safe, rhs)  # [B, d_S, d_leader]
         if max_newton_step is not None:
             newton = torch.linalg.solve(safe, gradient[..., None]).squeeze(-1)  # [B, d_S]

@@ -78,8 +78,10 @@ class SmarlConfig(AlgoConfig):
     # actors, per sample, where a critic has no maximum in its own action: ift_fallback).
     follower_response: FollowerResponse = FollowerResponse.policy
     # implicit only: a sample also falls back where one Newton step from the followers' actions
-    # to their critics' argmax is longer than this (action units); null = no such check.
-    implicit_max_newton_step: float | None = None
+    # to their critics' argmax is longer than this (action units); null = no such check. 0.1:
+    # without it a market leader collapsed to q = 0 in 2 of 8 four-structure runs, with it in
+    # none of 36 (docs/implicit.md).
+    implicit_max_newton_step: float | None = 0.1
     # Two timescales: each level learns leader_lr_ratio times as fast as the level below it
     # (actor lr of level h = actor_lr * ratio^(H-1-h)). Leaders that move slower than their
     # followers respond see followers near their best response, as the Stackelberg gradient
@@ -121,6 +123,11 @@ class SMARL(MADDPG):
         self.norm = FollowerNorm(cfg.follower_norm)
         self.primary_followers = PrimaryFollowers(cfg.primary_followers)
         self.follower_response = FollowerResponse(cfg.follower_response)
+        max_step = cfg.implicit_max_newton_step
+        if max_step is not None and not max_step > 0:
+            raise ConfigError(
+                f"algo.implicit_max_newton_step must be > 0 (action units) or null, got {max_step}"
+            )
         critic_activation = cfg.model.critic_activation or cfg.model.activation
         if (
             self.follower_response is FollowerResponse.implicit
