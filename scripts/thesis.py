@@ -25,7 +25,8 @@ run it anew (e.g. after its env changed); ``run --dry-run`` prints which jobs wo
 redraws the figure without the run folders) and the comparison
 ``results/thesis/<env>/compare/``: MADDPG, the best static and the
 best scheduled SMARL group (highest mean final leader return), plus ``exact``; and
-``results/thesis/<env>/headline/``: SMARL linear beside MADDPG (the README's comparison).
+``results/thesis/<env>/headline/``: SMARL linear beside MADDPG (the README's comparison),
+and ``results/thesis/headline/``: every env's headline in one figure and one table.
 """
 
 from __future__ import annotations
@@ -235,6 +236,38 @@ def plot_env(env: str) -> None:
         plot(env, "compare", compare)
     if linear and maddpg:
         plot(env, "headline", linear + maddpg)
+    plot_headline_grid()
+
+
+def plot_headline_grid() -> Path | None:
+    """``results/thesis/headline/``: every env's headline (SMARL linear beside MADDPG) in one
+    figure, a row per env (leaders and followers in separate panels), and one table of their
+    final returns; from the envs' ``headline/curves_eval_return.csv``. None if no env has one."""
+    from smarl.plot import final_rows, make_groups, plot_grid, read_curves
+
+    order = [*FIGURES, *sorted(p.name for p in RESULTS.iterdir() if p.name not in FIGURES)]
+    rows, lines = [], []
+    for env in order:
+        curves = RESULTS / env / "headline" / "curves_eval_return.csv"
+        if not curves.is_file():
+            continue
+        keys, groups = make_groups(read_curves(curves, "eval/return"))
+        rows.append((env, groups))
+        for row in final_rows(groups, keys, "eval/return"):
+            mean, std = row["final_mean"], row["final_std"]
+            spread = f"{mean:.4g} ± {std:.2g}" if row["runs"] > 1 else f"{mean:.4g}"
+            lines.append(f"| {env} | {row['group']} | {row['role']} | {row['runs']} | {spread} |")
+    if not rows:
+        return None
+    out = RESULTS / "headline"
+    out.mkdir(parents=True, exist_ok=True)
+    figure = out / "eval_return.png"
+    plot_grid(rows, "eval/return", figure, title=f"{WHAT['headline']}, per env (chapter 5)")
+    header = ["Final eval/return (mean ± sample std over seeds), SMARL linear beside MADDPG", ""]
+    header += ["| env | group | role | runs | final return |", "|---|---|---|---|---|"]
+    (out / "final_eval_return.md").write_text("\n".join([*header, *lines]) + "\n")
+    print(f"headline: {len(rows)} envs -> {figure}")
+    return figure
 
 
 def main(argv: list[str] | None = None) -> None:

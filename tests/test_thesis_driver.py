@@ -194,3 +194,41 @@ def test_the_best_group_is_found_when_a_sweep_has_one_subgroup() -> None:
     assert driver.select_best(static, rows, driver.LABEL_KEYS["static"]) == static[1:]
     rows[0]["runs"] = 2
     assert driver.select_best(static, rows, driver.LABEL_KEYS["static"]) == static[:1]
+
+
+def test_the_headline_grid_holds_every_env_with_a_headline(tmp_path: Path) -> None:
+    """results/thesis/headline/: one figure with a row per env that has a headline (SMARL linear
+    beside MADDPG) and one table of their final returns; envs without one are left out."""
+    import numpy as np
+
+    from smarl.plot import Curve, RunData, write_curves
+
+    driver = load_driver()
+    driver.RESULTS = tmp_path
+
+    def run(env: str, algo: str, seed: int, final: float) -> RunData:
+        config = {"algo.name": algo, "schedule.name": "linear", "seed": seed, "env.name": env}
+        steps = np.array([100, 200])
+        scalars = {
+            f"eval/return/{role}": Curve(steps, np.array([0.0, final + shift]))
+            for role, shift in (("leader", 0.0), ("follower_1", 10.0))
+        }
+        return RunData(
+            Path(f"{env}/{algo}_{seed}"), config, ["leader", "follower_1"], [0, 1], scalars
+        )
+
+    for env in ("highway_hard", "market"):
+        (tmp_path / env / "headline").mkdir(parents=True)
+        runs = [
+            run(env, algo, s, -s - (5 if algo == "maddpg" else 0))
+            for algo in ("smarl", "maddpg")
+            for s in (0, 2)
+        ]
+        write_curves(runs, "eval/return", tmp_path / env / "headline" / "curves_eval_return.csv")
+    (tmp_path / "keep_away" / "maddpg").mkdir(parents=True)  # no headline yet: not drawn
+
+    figure = driver.plot_headline_grid()
+    assert figure == tmp_path / "headline" / "eval_return.png" and figure.is_file()
+    table = (tmp_path / "headline" / "final_eval_return.md").read_text().splitlines()[4:]
+    assert [line.split(" | ")[0] for line in table] == ["| highway_hard"] * 4 + ["| market"] * 4
+    assert "| highway_hard | algo=maddpg | leader | 2 | -6 ± 1.4 |" in table  # -5, -7

@@ -234,30 +234,54 @@ def panels_of(run: RunData) -> list[tuple[str, list[str]]]:
     return panels
 
 
+def draw_panel(
+    ax: Any, groups: Sequence[Group], tag: str, roles: Sequence[str], heading: str
+) -> None:
+    """Mean +- std over each group's runs of ``tag`` (the mean over ``roles``) on ``ax``."""
+    for index, group in enumerate(groups):
+        curves = [c for c in (panel_curve(run, tag, roles) for run in group.runs) if c]
+        if not curves:
+            continue
+        steps, rows = align(curves)
+        mean, std = mean_std(rows)
+        color = f"C{index % 10}"
+        ax.plot(steps, mean, color=color, label=f"{group.label} (n={len(curves)})")
+        ax.fill_between(steps, mean - std, mean + std, color=color, alpha=0.2, linewidth=0)
+    ax.set_title(f"{heading}: {', '.join(roles)}", fontsize=10)
+    ax.set_xlabel("environment steps")
+    ax.set_ylabel(f"episode return ({tag})")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+
+
 def plot_groups(groups: Sequence[Group], tag: str, path: Path, title: str | None = None) -> None:
     """Mean +- std over each group's runs of ``tag``, a panel per hierarchy part."""
+    plot_grid([("", groups)], tag, path, title)
+
+
+def plot_grid(
+    rows: Sequence[tuple[str, Sequence[Group]]],
+    tag: str,
+    path: Path,
+    title: str | None = None,
+) -> None:
+    """One row of panels per ``(name, groups)`` (e.g. one env each), a panel per hierarchy
+    part (leaders, then followers), as :func:`plot_groups` draws one."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    panels = panels_of(groups[0].runs[0])
-    fig, axes = plt.subplots(1, len(panels), figsize=(6.4 * len(panels), 4.4), squeeze=False)
-    for ax, (panel, roles) in zip(axes[0], panels, strict=True):
-        for index, group in enumerate(groups):
-            curves = [c for c in (panel_curve(run, tag, roles) for run in group.runs) if c]
-            if not curves:
-                continue
-            steps, rows = align(curves)
-            mean, std = mean_std(rows)
-            color = f"C{index % 10}"
-            ax.plot(steps, mean, color=color, label=f"{group.label} (n={len(curves)})")
-            ax.fill_between(steps, mean - std, mean + std, color=color, alpha=0.2, linewidth=0)
-        ax.set_title(f"{panel}: {', '.join(roles)}", fontsize=10)
-        ax.set_xlabel("environment steps")
-        ax.set_ylabel(f"episode return ({tag})")
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize=8)
+    layouts = [panels_of(groups[0].runs[0]) for _, groups in rows]
+    width = max(len(panels) for panels in layouts)
+    fig, axes = plt.subplots(
+        len(rows), width, figsize=(6.4 * width, 4.4 * len(rows)), squeeze=False
+    )
+    for axes_row, (name, groups), panels in zip(axes, rows, layouts, strict=True):
+        for ax, (panel, roles) in zip(axes_row, panels, strict=False):
+            draw_panel(ax, groups, tag, roles, f"{name}: {panel}" if name else panel)
+        for ax in axes_row[len(panels) :]:
+            ax.axis("off")
     fig.suptitle(title or f"{tag}: mean ± std over seeds", fontsize=11)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
