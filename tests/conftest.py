@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
+from pathlib import Path
 
 import pytest
 import torch
@@ -89,3 +90,21 @@ def one_thread():
     torch.set_num_threads(1)
     yield
     torch.set_num_threads(before)
+
+
+def stable(summary: dict) -> dict:
+    """A summary without its clock and process fields."""
+    from smarl.runner import VOLATILE_SUMMARY_KEYS
+
+    return {k: v for k, v in summary.items() if k not in VOLATILE_SUMMARY_KEYS}
+
+
+def learning_curves(run_dir: Path) -> dict:
+    """Every TensorBoard scalar but the throughput ones, as (steps, values) lists."""
+    from smarl.plot import read_scalars
+
+    return {
+        tag: (curve.steps.tolist(), curve.values.tolist())
+        for tag, curve in read_scalars(run_dir / "tb").items()
+        if not tag.startswith("perf/")
+    }

@@ -15,7 +15,16 @@ def group_members(group):
 @pytest.mark.parametrize("group", ["algo", "env", "schedule"])
 def test_every_group_member_composes_and_builds_its_schema(compose, group):
     registry = {"algo": ALGOS, "env": ENVS, "schedule": SCHEDULES}[group]
-    for member in group_members(group):
+    members = group_members(group)
+    assert (
+        set(members)
+        >= {
+            "algo": {"maddpg", "m3ddpg", "smarl"},
+            "env": {"market"},
+            "schedule": {"static", "linear", "adaptive"},
+        }[group]
+    )
+    for member in members:
         cfg = compose([f"{group}={member}"])
         node = cfg[group]
         schema = registry.config(node.name)
@@ -85,3 +94,9 @@ def test_bad_input_gives_one_clear_error(tmp_path, args, expected):
     assert result.returncode != 0
     assert expected in result.stderr, result.stderr
     assert "Traceback" not in result.stderr
+    if expected.startswith("Could not find"):  # Hydra's own message: the valid names follow
+        group = expected.split("'")[1].split("/")[0]
+        assert f"Available options in '{group}':" in result.stderr, result.stderr
+    elif expected != "trainn":  # smarl's checks: exactly one line
+        lines = result.stderr.strip().splitlines()
+        assert len(lines) == 1 and lines[0].startswith("smarl-run: error: "), result.stderr

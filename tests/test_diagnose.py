@@ -26,8 +26,13 @@ def test_diagnostics_of_a_short_run(compose, tmp_path, capsys, overrides):
     assert figures["rows"] == 500 and figures["env_steps"] == 1536
     roles = [k for k in figures if k not in ("rows", "env_steps")]
     assert len(roles) == 2
+    expected = {"reward_mean", "no_bootstrap", "target_mean", "q_mean", "q_next_quantiles"}
+    expected |= {"q_next_max"}
+    if overrides[0] == "env=highway_easy":  # a position-based hierarchy: rows whose roles swap
+        expected |= {"swapped_rows"}
     for name in roles:
         role = figures[name]
+        assert expected <= set(role), (name, sorted(role))
         numbers = [v for k, v in role.items() if k != "q_next_quantiles"]
         numbers += list(role["q_next_quantiles"].values())
         assert all(math.isfinite(v) for v in numbers), (name, role)

@@ -160,19 +160,36 @@ def lane_offsets(env: HighwayEnv) -> torch.Tensor:
     return (y / 2.5 - (y / 2.5).floor() - 0.5) * 2.5
 
 
+def successor_offsets(env: HighwayEnv) -> torch.Tensor:
+    """Offsets from a lane centre of the obstacles spawned as successors: both learners are
+    moved 25-30 m past every obstacle (at rest, in lanes 0 and 2), so each stream's current
+    obstacle is left behind and one step spawns its successor ahead of the leader."""
+    n, s = env.n_agents, env.state
+    x_before = s.x[:, n:].clone()
+    far = x_before.masked_fill(~s.active, -1.0e6).amax(1)
+    env.set_state(
+        x=torch.stack([far + 30.0, far + 25.0], 1),
+        y=torch.tensor([[1.25, 6.25]]),
+        speed=0.0,
+        acceleration=0.0,
+    )
+    env.step([torch.zeros(env.num_envs, 2)] * n)
+    # a spawn is 60-90 m ahead of the leader; a step moves an obstacle well under 1 m
+    spawned = s.active & (s.x[:, n:] > x_before + 20.0)
+    assert spawned.sum(1).min().item() >= 3, "each stream of every copy spawns a successor"
+    y = s.y[:, n:][spawned]
+    return (y / 2.5 - (y / 2.5).floor() - 0.5) * 2.5
+
+
 def test_easy_obstacles_are_centred_and_hard_ones_offset() -> None:
     easy = ENVS.build("highway_easy", HighwayConfig(name="highway_easy"), 256)
     hard = ENVS.build("highway_hard", HighwayHardConfig(), 256)
     for env in (easy, hard):
         env.reset(seed=0)
     offsets = {"easy": [lane_offsets(easy)], "hard": [lane_offsets(hard)]}
-    # Respawned obstacles too: drive on until many obstacles have been left behind.
-    full_speed = [torch.tensor([[1.0, 0.0]]).expand(256, 2)] * 2
-    for _ in range(40):
-        easy.step(full_speed)
-        hard.step(full_speed)
-    offsets["easy"].append(lane_offsets(easy))
-    offsets["hard"].append(lane_offsets(hard))
+    # the successors spawned when the leader leaves the current obstacles behind, too
+    offsets["easy"].append(successor_offsets(easy))
+    offsets["hard"].append(successor_offsets(hard))
     for easy_offset, hard_offset in zip(offsets["easy"], offsets["hard"], strict=True):
         assert easy_offset.abs().max().item() < 1e-5
         assert hard_offset.abs().max().item() <= 0.625 + 1e-5

@@ -329,12 +329,15 @@ def golden_rollout(overrides: dict, steer: float, steps: int = 300, copies: int 
     "case", ["easy_rate", "hard_rate_3agents", "easy_direct_heading", "easy_straight"]
 )
 def test_bicycle_dynamics_reproduce_the_env_before_the_author_dynamics(case: str) -> None:
-    """The same arithmetic, to float32 rounding: torch picks its vector kernels (sin, cos,
-    reductions) by the CPU's capability, and on an AVX2 machine the golden file (recorded on
-    another) is off by at most 1.4e-8 relative in the per-step sums and 7.5e-9 in a final
-    heading, one float32 ulp or less; every termination and role change is the same. A
-    change of the dynamics moves them by more than the tolerance: steering 0.01% harder
-    moves the per-step observation sums by up to 8.7e-6 relative."""
+    """A drift pin, not a correctness check: the golden file is the env's own output at
+    9a16a40, so it carries forward whatever that commit computed; the closed-form physics
+    tests above check what is right. The same arithmetic, to float32 rounding: torch picks
+    its vector kernels (sin, cos, reductions) by the CPU's capability, and on an AVX2
+    machine the golden file (recorded on another) is off by at most 1.4e-8 relative in the
+    per-step sums and 7.5e-9 in a final heading, one float32 ulp or less; every termination
+    and role change is the same. A change of the dynamics moves them by more than the
+    tolerance: steering 0.01% harder moves the per-step observation sums by up to 8.7e-6
+    relative."""
     expected = json.loads(GOLDEN.read_text())[case]
     got = golden_rollout(expected["overrides"], expected["steer"])
     for key in ("obs0", "reward", "obs", "next_obs"):

@@ -101,12 +101,15 @@ def test_critic_loss_decreases_on_a_fixed_batch():
 def test_update_moves_targets_by_polyak():
     spec = make_spec([0, 0])
     algo = make_algo("maddpg", spec, tau=0.25)
-    before = [p.clone() for p in algo.target_critic.parameters()]
+    pairs = [(algo.target_critic, algo.critic), (algo.target_actors, algo.actors)]
+    before = [[p.clone() for p in target.parameters()] for target, _ in pairs]
     algo.update(random_batch(spec))
-    for p_t, p_old, p in zip(
-        algo.target_critic.parameters(), before, algo.critic.parameters(), strict=True
-    ):
-        torch.testing.assert_close(p_t, 0.75 * p_old + 0.25 * p)
+    for (target, online), old in zip(pairs, before, strict=True):
+        online_params = list(online.parameters())
+        # the online nets moved away from the old targets, so the check below can fail
+        assert any(not torch.equal(a, b) for a, b in zip(old, online_params, strict=True))
+        for p_t, p_old, p in zip(target.parameters(), old, online.parameters(), strict=True):
+            torch.testing.assert_close(p_t, 0.75 * p_old + 0.25 * p)
 
 
 def test_reorder_to_next_roles():

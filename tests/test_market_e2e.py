@@ -40,6 +40,17 @@ def test_smarl_exact_finds_stackelberg(compose, tmp_path):
     assert_within(info["quantities"], info["stackelberg"])
 
 
+def test_smarl_exact_finds_stackelberg_of_a_three_level_chain(compose, tmp_path):
+    """CI's fast case beyond the duopoly: the response cascade through two follower levels.
+    By hand (A = 120, c = 12, price A - sum q): firm 2 answers q2 = (108 - q0 - q1) / 2; firm 1,
+    knowing it, maximises q1 (108 - q0 - q1) / 2, so q1 = (108 - q0) / 2; firm 0 then maximises
+    q0 (108 - q0) / 4: q0 = 54, q1 = 27, q2 = 13.5."""
+    overrides = ["+experiment=stackelberg_exact", "env.levels=[0,1,2]", "seed=0"]
+    info = learned(compose, tmp_path, overrides)
+    assert info["stackelberg"] == pytest.approx([54.0, 27.0, 13.5])
+    assert_within(info["quantities"], [54.0, 27.0, 13.5])
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_smarl_exact_finds_stackelberg_every_seed(compose, tmp_path, seed):

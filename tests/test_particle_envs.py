@@ -308,6 +308,28 @@ def test_render_draws_the_entities() -> None:
     assert green[:, 1].min() > 100
 
 
+def test_keep_away_render_draws_the_entities() -> None:
+    """The agent (blue), its two adversaries (red), the target (green) and the other landmark
+    (grey), each where it stands: x to the right, y up."""
+    env, _ = placed_keep_away()
+    image = env.render(0, size=200)
+    assert image.shape == (200, 200, 3) and image.dtype == np.uint8
+
+    def pixels(colour: tuple[int, int, int]) -> np.ndarray:  # [k, (row, column)]
+        found = np.argwhere((image == colour).all(-1))
+        assert len(found), colour
+        return found
+
+    agent, adversary, target, landmark = (
+        pixels(c) for c in ((89, 89, 216), (216, 89, 89), (38, 165, 38), (63, 63, 63))
+    )
+    # the view spans +-1.1 (200 px): x = 0 is column 100, y = 0.5 is row 100 - 45
+    assert abs(agent[:, 1].mean() - 100) < 3 and abs(agent[:, 0].mean() - 100) < 3
+    assert adversary[:, 1].min() < 100 < adversary[:, 1].max()  # one left (-0.2), one right (0.3)
+    assert target[:, 1].max() < 60  # x = -0.5
+    assert landmark[:, 1].min() > 140 and landmark[:, 0].max() < 60  # (0.5, 0.5): right, up
+
+
 @pytest.mark.parametrize(
     ("positions", "touching_pairs"),
     [

@@ -71,11 +71,13 @@ def decode_2d(action_5d: np.ndarray) -> np.ndarray:
 
 @dataclass
 class Contacts:
-    """How often (agent-steps) bodies overlapped during the episodes."""
+    """How often (agent-steps) bodies overlapped, and agents moved at their speed cap."""
 
     agent_agent: int = 0
     agent_landmark: int = 0
     caught: int = 0  # prey-predator overlaps (keep_away: agent-adversary)
+    capped_prey: int = 0  # agent-steps at the speed cap (simple_tag: prey 1.3, predators 1.0)
+    capped_predators: int = 0
 
 
 def overlaps(env: ParticleEnv, contacts: Contacts, n_prey: int) -> None:
@@ -87,6 +89,9 @@ def overlaps(env: ParticleEnv, contacts: Contacts, n_prey: int) -> None:
     contacts.agent_agent += int(overlap[:, :, :n].sum()) // 2
     contacts.agent_landmark += int(overlap[:, :, n:].sum())
     contacts.caught += int(overlap[:, :n_prey, n_prey:n].sum())
+    at_cap = (env.vel.norm(dim=-1) - env._max_speed[..., 0]).abs() < 1e-9  # [B, n]
+    contacts.capped_prey += int(at_cap[:, :n_prey].sum())
+    contacts.capped_predators += int(at_cap[:, n_prey:].sum())
 
 
 def place_near(anchor: torch.Tensor, distance: float, gen: torch.Generator) -> torch.Tensor:
@@ -202,6 +207,7 @@ def test_predator_prey_matches_mpe2_simple_tag() -> None:
     assert contacts.caught > 20, contacts
     assert contacts.agent_landmark > 20, contacts
     assert contacts.agent_agent > contacts.caught, contacts  # predator-predator contacts too
+    assert contacts.capped_prey > 0 and contacts.capped_predators > 0, contacts  # speed caps
 
 
 def test_keep_away_matches_mpe2_simple_push() -> None:

@@ -25,7 +25,10 @@ def test_rgb_array_render(name: str) -> None:
     env.reset(seed=0)
     frame = env.render()
     assert isinstance(frame, np.ndarray) and frame.dtype == np.uint8 and frame.shape[2] == 3
-    assert (frame < 255).any()
+    # the env's own picture of the state reset made (its entities: tests/test_particle_envs.py)
+    np.testing.assert_array_equal(frame, env.env.render(0))
+    colours = {tuple(c) for c in frame.reshape(-1, 3)}
+    assert len(colours) >= 4  # white, outlines and at least two entity colours
 
 
 def test_wrapper_reports_what_the_batched_env_computes() -> None:

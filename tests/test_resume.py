@@ -14,12 +14,13 @@ import time
 from pathlib import Path
 
 import pytest
+from conftest import learning_curves, stable
 
 from smarl.checkpoint import CheckpointError, list_checkpoints
 from smarl.cli import resume_argv
 from smarl.config import ConfigError
 from smarl.plot import read_scalars
-from smarl.runner import VOLATILE_SUMMARY_KEYS, train
+from smarl.runner import train
 
 CLI = [sys.executable, "-m", "smarl.cli"]
 
@@ -88,20 +89,6 @@ CASES = {
 }
 
 
-def stable(summary: dict) -> dict:
-    """A summary without its clock and process fields."""
-    return {k: v for k, v in summary.items() if k not in VOLATILE_SUMMARY_KEYS}
-
-
-def learning_curves(run_dir: Path) -> dict:
-    """Every TensorBoard scalar but the throughput ones, as (steps, values) lists."""
-    return {
-        tag: (curve.steps.tolist(), curve.values.tolist())
-        for tag, curve in read_scalars(run_dir / "tb").items()
-        if not tag.startswith("perf/")
-    }
-
-
 def kill_after_checkpoint(overrides: list[str], run_dir: Path, step: int) -> None:
     """Start a run in a subprocess and SIGKILL it as soon as its checkpoint at ``step`` exists."""
     sidecar = run_dir / "checkpoints" / f"step_{step:012d}.json"
@@ -147,7 +134,10 @@ def test_sigkill_then_resume_equals_uninterrupted(compose, tmp_path, case):
     )
     # The curves continue in the same folder: the killed process's events after its checkpoint
     # are purged, none is duplicated or lost.
-    assert learning_curves(run_dir) == learning_curves(tmp_path / "reference")
+    curves = learning_curves(tmp_path / "reference")
+    assert any(t.startswith("eval/return/") for t in curves), sorted(curves)  # not vacuous
+    assert any(t.startswith("train/") for t in curves), sorted(curves)
+    assert learning_curves(run_dir) == curves
     assert list((run_dir / "tb" / "hparams").glob("events.out.tfevents.*"))
     assert not list(tmp_path.glob("outputs"))  # no new Hydra run folder was made
 

@@ -115,3 +115,17 @@ def test_a_cut_off_sweep_continues_where_it_stopped(tmp_path):
     assert again[1]["process"]["resumed_from"].endswith(f"step_{320:012d}.pt")
     for before, after in zip(first, again, strict=True):  # exact resume: the same results
         assert after["eval"] == before["eval"] and after["env_steps"] == before["env_steps"]
+
+
+def test_the_sweep_objective_is_the_mean_final_return_or_the_improved_one() -> None:
+    """What Optuna optimises (the Hydra app's return value), from a run's summary: the mean over
+    roles of the final greedy eval return; with improve=, the improved learners' mean."""
+    from smarl.cli import sweep_objective
+
+    summary = {"eval": {"return_mean": [-3.0, 1.0]}}
+    assert sweep_objective(summary) == -1.0
+    summary["improved"] = {
+        "base": {"returns": [-3.0, 1.0], "info": {}},
+        "improved": {"returns": [-0.5, 0.5], "info": {}},
+    }
+    assert sweep_objective(summary) == 0.0  # the improved learners', not the base run's -1

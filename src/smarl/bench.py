@@ -36,6 +36,7 @@ def bench_train(overrides: list[str]) -> dict[str, Any]:
         summary = train(cfg, run_dir)
     return {
         "algo": summary["algo"],
+        "schedule": cfg.schedule.name,  # alpha's schedule (used by SMARL only)
         "env": summary["env"],
         "env_steps": summary["env_steps"],
         "updates": summary["updates"],

@@ -82,8 +82,12 @@ def _app(cfg: DictConfig) -> float:
         summary = run(cfg, job_dir, resume=resume)
     else:
         summary = run(cfg, hydra_cfg.runtime.output_dir)
-    # The return value is what sweepers (e.g. Optuna) optimise: the mean final eval return
-    # (with improve=, the improved learners').
+    return sweep_objective(summary)
+
+
+def sweep_objective(summary: dict) -> float:
+    """What sweepers (e.g. Optuna) optimise: the mean over roles of the final greedy eval
+    return (with ``improve=``, the improved learners')."""
     if "improved" in summary:
         returns = summary["improved"]["improved"]["returns"]
     else:
