@@ -261,3 +261,17 @@ def test_bad_input_is_one_clear_line(tmp_path, capsys):
         smarl_eval([str(tmp_path), "episode=3"])
     with pytest.raises(SystemExit, match="episodes='x' is not a valid int"):
         smarl_eval([str(tmp_path), "episodes=x"])
+
+
+def test_run_folders_are_found_in_the_sweeps_order(tmp_path):
+    """Hydra numbers a sweep's jobs 0, 1, ..., 10, 11: found as numbered, not as text sorts
+    them (10 before 2), so a static group's alphas and the schedules keep the sweep's order."""
+    from smarl.plot import find_runs
+
+    for number in (0, 1, 2, 10, 11):
+        job = tmp_path / f"{number}_algo=smarl,seed={number % 3}"
+        (job / ".hydra").mkdir(parents=True)
+        (job / ".hydra" / "config.yaml").write_text("seed: 0\n")
+        (job / "tb").mkdir()
+    found = [p.name.split("_")[0] for p in find_runs(tmp_path)]
+    assert found == ["0", "1", "2", "10", "11"]

@@ -34,6 +34,7 @@ import csv
 import json
 import logging
 import math
+import re
 import sys
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -108,7 +109,9 @@ def flatten(node: Any, prefix: str = "") -> dict[str, Any]:
 
 
 def find_runs(folder: str | Path) -> list[Path]:
-    """Run folders (``.hydra/config.yaml`` and ``tb/``) at or below ``folder``, sorted."""
+    """Run folders (``.hydra/config.yaml`` and ``tb/``) at or below ``folder``, in natural
+    order: a sweep's jobs as numbered (``2_...`` before ``10_...``), so groups follow the
+    sweep's order (alpha 0, .25, .5, ...; the schedules as listed)."""
     folder = Path(folder)
     candidates = [folder, *(p.parent.parent for p in folder.rglob(".hydra/config.yaml"))]
     runs = {
@@ -116,7 +119,12 @@ def find_runs(folder: str | Path) -> list[Path]:
         for p in candidates
         if (p / ".hydra" / "config.yaml").is_file() and (p / "tb").is_dir()
     }
-    return sorted(runs)
+    return sorted(runs, key=natural_key)
+
+
+def natural_key(path: Path) -> list[Any]:
+    """``path``'s text with each run of digits compared as a number."""
+    return [int(part) if part.isdigit() else part for part in re.split(r"(\d+)", str(path))]
 
 
 def roles_and_levels(folder: Path, config: Any) -> tuple[list[str], list[int]]:
