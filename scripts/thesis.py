@@ -169,13 +169,13 @@ def group_runs(env: str, group: str) -> list[Any]:
     """The group's finished runs (``smarl.plot.RunData``): those recorded in its results and
     those whose run folder has a ``summary.json`` (a run still training has no final point);
     a job in both is read from its folder."""
-    from smarl.plot import find_runs, load_run
+    from smarl.plot import find_runs, load_run, natural_key
 
     ended = [p for p in find_runs(sweep_dir(env, group)) if (p / "summary.json").is_file()]
     folders = [load_run(p) for p in ended]
     runs = {job_key(run.folder.name): run for run in recorded_runs(env, group)}
     runs.update({job_key(run.folder.name): run for run in folders})
-    return list(runs.values())
+    return sorted(runs.values(), key=lambda run: natural_key(Path(run.folder.name)))
 
 
 def title(env: str, group: str) -> str:
