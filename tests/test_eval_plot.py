@@ -140,6 +140,20 @@ def test_schedule_and_render_keys_do_not_name_groups_where_they_change_nothing()
         "algo=m3ddpg",
         "algo=smarl, schedule=linear",
     ]
+    # the implicit response's guard is inert on the policy path: a changed default names no
+    # group there, and it does name one between implicit runs
+    guard = "algo.implicit_max_newton_step"
+    for index, value in enumerate((None, 0.1, None)):
+        runs[index].config |= {"algo.follower_response": "policy", guard: value}
+    assert [g.label for g in make_groups(runs)[1]][2] == "algo=smarl, schedule=linear"
+    for index, value in enumerate((None, 0.1, 0.3)):
+        runs[index].config |= {
+            "algo.name": "smarl",
+            "schedule.name": "linear",
+            "algo.follower_response": "implicit",
+            guard: value,
+        }
+    assert [g.label for g in make_groups(runs)[1]] == [f"{guard}={v}" for v in (None, 0.1, 0.3)]
 
 
 def test_diagnostics_table_averages_the_leaders_diagnostics_over_training_and_seeds(sweep):

@@ -47,6 +47,10 @@ from omegaconf import OmegaConf
 # Config keys that never define a group: seeds are what a group averages over; the rest do not
 # change what a run computes (or are where it ran).
 NON_GROUP_KEYS = ("seed", "resume", "progress", "device", "torch_threads")
+# Keys that change nothing unless another key has a value: (that key, the value). A run where
+# such a key is inert neither names a group by it nor shows it (its default may have changed
+# between runs, as the Newton guard's did).
+INERT_UNLESS = {"algo.implicit_max_newton_step": ("algo.follower_response", "implicit")}
 
 
 @dataclass
@@ -157,8 +161,15 @@ def group_keys(runs: Sequence[RunData]) -> list[str]:
         for key in keys
         if key not in NON_GROUP_KEYS
         and not key.rpartition(".")[2].startswith("render_")  # display only (env.render_*)
-        and len({json.dumps(run.config[key], default=str) for run in runs if key in run.config}) > 1
+        and len({json.dumps(run.config[key], default=str) for run in runs if is_active(run, key)})
+        > 1
     ]
+
+
+def is_active(run: RunData, key: str) -> bool:
+    """``run`` has ``key`` and it changes something there (:data:`INERT_UNLESS`)."""
+    condition = INERT_UNLESS.get(key)
+    return key in run.config and (condition is None or run.config.get(condition[0]) == condition[1])
 
 
 def ignores_schedule(run: RunData) -> bool:
@@ -177,7 +188,7 @@ def group_label(run: RunData, keys: Sequence[str]) -> str:
         return "all runs"
     skip_schedule = ignores_schedule(run)
     parts = []
-    for key in (k for k in keys if k in run.config):
+    for key in (k for k in keys if is_active(run, k)):
         if skip_schedule and key.startswith("schedule."):
             continue
         shown = key[: -len(".name")] if key.endswith(".name") else key
