@@ -10,22 +10,10 @@ import sys
 
 import torch
 
-from smarl.buffer import ReplayBuffer
-from smarl.config import typed_config
-from smarl.evaluate import find_checkpoint
+from smarl.diagnose import newest_rows
 from smarl.implicit import implicit_slopes, negative_definite, stationarity_rows
-from smarl.runner import make_algo, make_env
 
-_, state = find_checkpoint(sys.argv[1])
-cfg = typed_config(state["config"])
-env = make_env(cfg, 1)
-algo = make_algo(cfg, env)
-algo.load_state_dict(state["algo"])
-buffer = ReplayBuffer(env.spec, int(cfg.buffer_size), "cpu", store_discount=int(cfg.n_step) > 1)
-buffer.load_state_dict(state["buffer"])
-rows = 2048
-index = torch.arange(len(buffer) - rows, len(buffer))
-batch = buffer.gather(index)
+algo, batch, state = newest_rows(sys.argv[1], 2048)
 live, _ = algo.live_actions(batch)
 context = algo.update_context(batch, live)
 leader = 0

@@ -21,16 +21,17 @@ from typing import Any
 
 import torch
 
-from smarl.buffer import ReplayBuffer
+from smarl.buffer import Batch, ReplayBuffer
 from smarl.config import typed_config
 from smarl.evaluate import find_checkpoint
 
 QUANTILES = (0.01, 0.5, 0.99, 0.999)
 
 
-@torch.no_grad()
-def critic_diagnostics(path: str | Path, rows: int = 50_000) -> dict[str, Any]:
-    """The figures listed in the module docstring, per role name, as plain numbers."""
+def newest_rows(path: str | Path, rows: int) -> tuple[Any, Batch, dict[str, Any]]:
+    """The algorithm of a run's checkpoint (``path``: the run folder or a checkpoint file) with
+    its trained state, the newest ``rows`` transitions of the checkpoint's replay buffer, and
+    the checkpoint's state dict."""
     from smarl.runner import make_algo, make_env
 
     _, state = find_checkpoint(path)
@@ -41,12 +42,19 @@ def critic_diagnostics(path: str | Path, rows: int = 50_000) -> dict[str, Any]:
     buffer = ReplayBuffer(env.spec, int(cfg.buffer_size), "cpu", store_discount=int(cfg.n_step) > 1)
     buffer.load_state_dict(state["buffer"])
     index = torch.arange(max(0, len(buffer) - rows), len(buffer))
-    batch = buffer.gather(index)
+    return algo, buffer.gather(index), state
+
+
+@torch.no_grad()
+def critic_diagnostics(path: str | Path, rows: int = 50_000) -> dict[str, Any]:
+    """The figures listed in the module docstring, per role name, as plain numbers."""
+    algo, batch, state = newest_rows(path, rows)
+    env_spec = algo.spec
     estimates = algo.critic_estimates(batch)
     target, q, q_next = estimates["target"], estimates["q"], estimates["q_next"]
     levels = torch.tensor(QUANTILES)
-    out: dict[str, Any] = {"rows": len(index), "env_steps": int(state["loop"]["env_steps"])}
-    for k, name in enumerate(env.spec.names):
+    out: dict[str, Any] = {"rows": len(batch.reward), "env_steps": int(state["loop"]["env_steps"])}
+    for k, name in enumerate(env_spec.names):
         role: dict[str, Any] = {
             "reward_mean": batch.reward[:, k].mean().item(),
             "no_bootstrap": batch.done[:, k].mean().item(),
