@@ -302,7 +302,7 @@ def plot_grid(
         for ax in axes_row[len(panels) :]:
             ax.axis("off")
     fig.suptitle(title or f"{tag}: mean ± std over seeds", fontsize=11)
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0, 1, 1 - 0.35 / fig.get_figheight()))  # room for the title
     fig.savefig(path, dpi=110)
     plt.close(fig)
 
