@@ -215,6 +215,24 @@ def select_best(runs: list[Any], rows: list[dict[str, Any]], label_keys: Any) ->
     return chosen
 
 
+def labelled(runs: list[Any], group: str) -> list[Any]:
+    """Copies of ``runs`` named for ``compare/``'s legend and table by their group: "MADDPG",
+    "SMARL static alpha=0.5", "SMARL log", "SMARL exact gradient" (the settings that differ
+    between the groups would make a legend wider than its panel)."""
+    from dataclasses import replace
+
+    from smarl.plot import LABEL
+
+    def name(run: Any) -> str:
+        if group == "static":
+            return f"SMARL static alpha={run.config.get('schedule.alpha')}"
+        if group == "schedules":
+            return f"SMARL {run.config.get('schedule.name')}"
+        return {"maddpg": "MADDPG", "exact": "SMARL exact gradient"}.get(group, group)
+
+    return [replace(run, config={**run.config, LABEL: name(run)}) for run in runs]
+
+
 def plot_env(env: str) -> None:
     compare: list[Any] = []
     linear: list[Any] = []  # the README's headline: SMARL linear beside MADDPG
@@ -225,11 +243,12 @@ def plot_env(env: str) -> None:
             continue
         rows = plot(env, group, runs)
         if group in ("static", "schedules"):
-            compare += select_best(runs, rows, LABEL_KEYS[group])
+            chosen = select_best(runs, rows, LABEL_KEYS[group])
+            compare += labelled(chosen, group)
             if group == "schedules":
                 linear = [r for r in runs if r.config.get("schedule.name") == "linear"]
         else:
-            compare += runs
+            compare += labelled(runs, group)
             if group == "maddpg":
                 maddpg = runs
     if compare:

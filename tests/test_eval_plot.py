@@ -289,3 +289,19 @@ def test_run_folders_are_found_in_the_sweeps_order(tmp_path):
         (job / "tb").mkdir()
     found = [p.name.split("_")[0] for p in find_runs(tmp_path)]
     assert found == ["0", "1", "2", "10", "11"]
+
+
+def test_runs_with_a_label_are_grouped_and_named_by_it_alone():
+    """A comparison across sweeps (thesis.py's compare/) names its groups: the settings that
+    differ between them (follower_norm, follower_scale, ...) would crowd the legend."""
+    from smarl.plot import LABEL, RunData, make_groups
+
+    def run(name: str, label: str, norm: str, seed: int) -> RunData:
+        config = {"algo.follower_norm": norm, "seed": seed, LABEL: label}
+        return RunData(Path(name), config, ["leader"], [0])
+
+    runs = [run("a", "MADDPG", "unit", 0), run("b", "SMARL exact", "none", 0)]
+    runs.append(run("c", "MADDPG", "unit", 1))
+    keys, groups = make_groups(runs)
+    assert keys == [LABEL] and [g.label for g in groups] == ["MADDPG", "SMARL exact"]
+    assert [len(g.runs) for g in groups] == [2, 1]

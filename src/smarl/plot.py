@@ -50,6 +50,8 @@ NON_GROUP_KEYS = ("seed", "resume", "progress", "device", "torch_threads")
 # Keys that change nothing unless another key has a value: (that key, the value). A run where
 # such a key is inert neither names a group by it nor shows it (its default may have changed
 # between runs, as the Newton guard's did).
+# the config key a comparison sets to name a run's group (make_groups)
+LABEL = "label"
 INERT_UNLESS = {"algo.implicit_max_newton_step": ("algo.follower_response", "implicit")}
 
 
@@ -191,6 +193,9 @@ def group_label(run: RunData, keys: Sequence[str]) -> str:
     for key in (k for k in keys if is_active(run, k)):
         if skip_schedule and key.startswith("schedule."):
             continue
+        if key == LABEL:
+            parts.append(str(run.config[key]))
+            continue
         shown = key[: -len(".name")] if key.endswith(".name") else key
         parts.append(f"{shown}={run.config.get(key)}")
     return ", ".join(parts)
@@ -231,10 +236,13 @@ def make_groups(
     runs: Sequence[RunData], label_keys: Sequence[str] = ()
 ) -> tuple[list[str], list[Group]]:
     """Groups of ``runs`` by the keys whose values differ, plus ``label_keys`` (shown even
-    where every run agrees, e.g. a sweep of one alpha), in that order."""
+    where every run agrees, e.g. a sweep of one alpha), in that order. Runs that carry a
+    ``label`` (a comparison across sweeps names its groups so) are grouped by it alone."""
     differing = group_keys(runs)
     present = [k for k in label_keys if any(k in run.config for run in runs)]
     keys = [*present, *(k for k in differing if k not in present)]
+    if all(LABEL in run.config for run in runs):
+        keys = [LABEL]
     groups: dict[str, Group] = {}
     for run in runs:
         label = group_label(run, keys)
