@@ -49,12 +49,11 @@ def newest_rows(path: str | Path, rows: int) -> tuple[Any, Batch, dict[str, Any]
 def critic_diagnostics(path: str | Path, rows: int = 50_000) -> dict[str, Any]:
     """The figures listed in the module docstring, per role name, as plain numbers."""
     algo, batch, state = newest_rows(path, rows)
-    env_spec = algo.spec
     estimates = algo.critic_estimates(batch)
     target, q, q_next = estimates["target"], estimates["q"], estimates["q_next"]
     levels = torch.tensor(QUANTILES)
     out: dict[str, Any] = {"rows": len(batch.reward), "env_steps": int(state["loop"]["env_steps"])}
-    for k, name in enumerate(env_spec.names):
+    for k, name in enumerate(algo.spec.names):
         role: dict[str, Any] = {
             "reward_mean": batch.reward[:, k].mean().item(),
             "no_bootstrap": batch.done[:, k].mean().item(),

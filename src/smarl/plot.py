@@ -47,11 +47,11 @@ from omegaconf import OmegaConf
 # Config keys that never define a group: seeds are what a group averages over; the rest do not
 # change what a run computes (or are where it ran).
 NON_GROUP_KEYS = ("seed", "resume", "progress", "device", "torch_threads")
+# The config key a comparison sets to name a run's group (make_groups).
+LABEL = "label"
 # Keys that change nothing unless another key has a value: (that key, the value). A run where
 # such a key is inert neither names a group by it nor shows it (its default may have changed
 # between runs, as the Newton guard's did).
-# the config key a comparison sets to name a run's group (make_groups)
-LABEL = "label"
 INERT_UNLESS = {"algo.implicit_max_newton_step": ("algo.follower_response", "implicit")}
 
 
@@ -238,11 +238,12 @@ def make_groups(
     """Groups of ``runs`` by the keys whose values differ, plus ``label_keys`` (shown even
     where every run agrees, e.g. a sweep of one alpha), in that order. Runs that carry a
     ``label`` (a comparison across sweeps names its groups so) are grouped by it alone."""
-    differing = group_keys(runs)
-    present = [k for k in label_keys if any(k in run.config for run in runs)]
-    keys = [*present, *(k for k in differing if k not in present)]
     if all(LABEL in run.config for run in runs):
         keys = [LABEL]
+    else:
+        differing = group_keys(runs)
+        present = [k for k in label_keys if any(k in run.config for run in runs)]
+        keys = [*present, *(k for k in differing if k not in present)]
     groups: dict[str, Group] = {}
     for run in runs:
         label = group_label(run, keys)
