@@ -208,3 +208,19 @@ def test_a_setting_added_since_the_checkpoint_compares_at_its_default(compose):
     unknown = {**container, "algo": {**container["algo"], "retired_option": 1}}
     with pytest.raises(CheckpointError, match=r"differs in: algo"):
         check_same_run(unknown, container, Path("x.pt"))
+
+
+def test_a_changed_default_of_an_inert_key_does_not_refuse_a_resume(compose):
+    """The Newton guard's default changed from null to 0.1 while policy-path runs were
+    checkpointed: there it changes nothing, so it is not compared; on the implicit path a
+    different guard is another run."""
+    container = config_container(compose(["algo=smarl", "env=market"]))
+    assert container["algo"]["follower_response"] == "policy"
+    unguarded = {**container, "algo": {**container["algo"], "implicit_max_newton_step": None}}
+    check_same_run(unguarded, container, Path("x.pt"))
+    implicit = {**container, "algo": {**container["algo"], "follower_response": "implicit"}}
+    bare = {**implicit, "algo": {**implicit["algo"], "implicit_max_newton_step": None}}
+    with pytest.raises(CheckpointError, match=r"differs in: algo"):
+        check_same_run(bare, implicit, Path("x.pt"))
+    with pytest.raises(CheckpointError, match=r"differs in: algo"):  # the path itself differs
+        check_same_run(unguarded, implicit, Path("x.pt"))

@@ -42,7 +42,13 @@ from typing import Any
 import numpy as np
 import torch
 
-from smarl.config import RESUME_FREE_KEYS, ConfigError, config_container, typed_config
+from smarl.config import (
+    RESUME_FREE_KEYS,
+    ConfigError,
+    config_container,
+    drop_inert,
+    typed_config,
+)
 
 FORMAT = "smarl-checkpoint"
 FORMAT_VERSION = 1
@@ -262,11 +268,13 @@ def check_same_run(saved: dict[str, Any], current: dict[str, Any], where: Path) 
 
     The saved config is read through the current schemas first, so a setting added since
     the checkpoint was written compares at its default: new options default to the old
-    behaviour, so the run continues as it started."""
+    behaviour, so the run continues as it started. A key that is inert on both sides
+    (:data:`smarl.config.INERT_UNLESS`) is not compared: its default may have changed."""
     try:
         saved = config_container(typed_config(saved))
     except ConfigError:
         pass  # a key the schemas no longer know: it shows up as a difference below
+    saved, current = drop_inert(saved), drop_inert(current)
     differing = sorted(
         key
         for key in set(saved) | set(current)

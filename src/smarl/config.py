@@ -8,6 +8,7 @@ wrong types when the config is composed, before any training starts.
 
 from __future__ import annotations
 
+import copy
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from enum import Enum
@@ -256,6 +257,39 @@ FLAT_ALGO_KEYS = (
 # Config keys that may differ between a run and its resumption without changing any result
 # (checked by smarl.checkpoint.check_same_run; the only keys `smarl-run resume=` accepts).
 RESUME_FREE_KEYS = ("resume", "progress")
+# Keys that change nothing unless another key has a value: dotted key -> (that key, the value).
+# Where such a key is inert, a run neither names a group by it (smarl.plot) nor refuses a resume
+# over it (smarl.checkpoint): its default may change between runs, as the Newton guard's did.
+INERT_UNLESS = {"algo.implicit_max_newton_step": ("algo.follower_response", "implicit")}
+
+
+def is_inert(config: dict[str, Any], key: str) -> bool:
+    """``key`` (dotted) changes nothing in the nested ``config`` (:data:`INERT_UNLESS`)."""
+    condition = INERT_UNLESS.get(key)
+    return condition is not None and _dotted(config, condition[0]) != condition[1]
+
+
+def drop_inert(config: dict[str, Any]) -> dict[str, Any]:
+    """A copy of the nested ``config`` without the keys that are inert in it."""
+    out = copy.deepcopy(config)
+    for key in INERT_UNLESS:
+        if is_inert(config, key):
+            *parents, leaf = key.split(".")
+            node = out
+            for part in parents:
+                node = node.get(part) if isinstance(node, dict) else None
+            if isinstance(node, dict):
+                node.pop(leaf, None)
+    return out
+
+
+def _dotted(config: dict[str, Any], key: str) -> Any:
+    node: Any = config
+    for part in key.split("."):
+        if not isinstance(node, dict) or part not in node:
+            return None
+        node = node[part]
+    return node
 
 
 def register_schemas() -> None:

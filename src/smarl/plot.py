@@ -44,15 +44,13 @@ from typing import Any
 import numpy as np
 from omegaconf import OmegaConf
 
+from smarl.config import INERT_UNLESS
+
 # Config keys that never define a group: seeds are what a group averages over; the rest do not
 # change what a run computes (or are where it ran).
 NON_GROUP_KEYS = ("seed", "resume", "progress", "device", "torch_threads")
 # The config key a comparison sets to name a run's group (make_groups).
 LABEL = "label"
-# Keys that change nothing unless another key has a value: (that key, the value). A run where
-# such a key is inert neither names a group by it nor shows it (its default may have changed
-# between runs, as the Newton guard's did).
-INERT_UNLESS = {"algo.implicit_max_newton_step": ("algo.follower_response", "implicit")}
 
 
 @dataclass
