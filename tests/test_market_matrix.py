@@ -100,3 +100,26 @@ def test_the_plot_draws_every_folder_and_refuses_a_folder_without_cases(tmp_path
     assert bad.returncode != 0 and "no cases.csv (not a matrix folder)" in bad.stderr
     labels = subprocess.run([*args, "--labels", "one"], capture_output=True, text=True)
     assert labels.returncode == 2 and "2 folders but 1 labels" in labels.stderr
+
+
+def test_compare_counts_per_seed_and_over_all_on_the_shared_cells() -> None:
+    spec = importlib.util.spec_from_file_location(
+        "market_compare", Path(__file__).parents[1] / "scripts" / "market_compare.py"
+    )
+    compare = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(compare)
+    a = {
+        ("0,1", "120.0", "12.0", "0"): 0.02,
+        ("0,1,1", "120.0", "12.0", "0"): 0.08,
+        ("0,1", "120.0", "12.0", "1"): 0.04,
+        ("0,1,2", "120.0", "12.0", "1"): 0.5,
+    }
+    b = {
+        ("0,1", "120.0", "12.0", "0"): 0.03,
+        ("0,1,1", "120.0", "12.0", "0"): 0.01,
+        ("0,1", "120.0", "12.0", "1"): 0.06,
+    }
+    seed0, seed1, total = compare.summary_rows(a, b, within=0.05)
+    assert seed0 == ["seed 0", "2", "1 / 2", "1 / 1", "5.00% / 2.00%", "8.00% / 3.00%"]
+    assert seed1 == ["seed 1", "1", "1 / 0", "1 / 0", "4.00% / 6.00%", "4.00% / 6.00%"]
+    assert total[:4] == ["all", "3", "2 / 2", "2 / 1"]  # ("0,1,2", seed 1) is in A only
