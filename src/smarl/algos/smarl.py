@@ -286,7 +286,6 @@ class SMARL(MADDPG):
         # SPEC 3.5 diagnostics, per role; NaN for the roles that lead nobody. g_p is the primary
         # gradient as applied, so it includes the pre-activation regulariser's (MADDPG's actor
         # loss carries it too); L_p is the critic term alone.
-        # two differ little.
         leads = torch.tensor([bool(f) for f in self.hierarchy.followers], device=loss_p.device)
 
         def leaders_only(values: Tensor) -> Tensor:
