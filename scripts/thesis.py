@@ -162,6 +162,8 @@ WHAT = {
     "schedules": "SMARL with variable alpha",
     "compare": "MADDPG vs SMARL static alpha vs SMARL variable alpha",
     "headline": "SMARL with the linear schedule vs MADDPG",
+    "maddpg": "MADDPG",
+    "exact": "SMARL with the exact Stackelberg gradient, static alpha 1 (not in the thesis)",
 }
 
 
@@ -241,14 +243,18 @@ def plot_env(env: str) -> None:
         runs = group_runs(env, group)
         if not runs:
             continue
+        if group not in ("static", "schedules"):  # one group: named as compare/ names it
+            runs = labelled(runs, group)
         rows = plot(env, group, runs)
         if group in ("static", "schedules"):
             chosen = select_best(runs, rows, LABEL_KEYS[group])
             compare += labelled(chosen, group)
             if group == "schedules":
-                linear = [r for r in runs if r.config.get("schedule.name") == "linear"]
+                linear = labelled(
+                    [r for r in runs if r.config.get("schedule.name") == "linear"], group
+                )
         else:
-            compare += labelled(runs, group)
+            compare += runs
             if group == "maddpg":
                 maddpg = runs
     if compare:
