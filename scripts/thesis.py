@@ -18,7 +18,9 @@ from its last checkpoint (docs/running.md "Sweeps"). A job recorded in the group
 results (``results/thesis/<env>/<group>/curves_eval_return.csv``) is not run again, and
 ``plot`` draws it from there: the results are the ledger of finished runs, so a new machine
 without the run folders goes on with the jobs not yet run. Delete a group's results folder to
-run it anew (e.g. after its env changed); ``run --dry-run`` prints which jobs would run.
+run it anew (e.g. after its env changed); ``run --dry-run`` prints which jobs would run, and
+``run --reverse`` takes them last first: a second process on the same group (a second core)
+meets the first in the middle, each leaving the jobs the other has finished or is training.
 ``plot`` writes, from the runs that have finished, ``results/thesis/<env>/<group>/``
 (``smarl-plot``: the figure titled with its thesis number, the final-return table, and
 ``curves_eval_return.csv`` with every run's evaluation curve, from which ``smarl-plot <csv>``
@@ -105,11 +107,20 @@ def recorded_runs(env: str, group: str) -> list[Any]:
     return read_curves(curves, "eval/return") if curves.is_file() else []
 
 
-def run_group(env: str, group: str, extra: list[str], jobs: int, dry_run: bool = False) -> None:
+def run_group(
+    env: str,
+    group: str,
+    extra: list[str],
+    jobs: int,
+    dry_run: bool = False,
+    reverse: bool = False,
+) -> None:
     """Train the group's jobs that are neither recorded in its results nor finished in its
     sweep folder, ``jobs`` at a time, each as a one-job Hydra multirun in the folder a full
     sweep would give it (so that a job cut off in an earlier session resumes there);
-    ``dry_run`` only prints what would run."""
+    ``dry_run`` only prints what would run. ``reverse`` takes the jobs last first, so that a
+    second process on the same group meets the first in the middle: each job is checked again
+    just before it starts, and one that has finished or that a live process trains is left."""
     recorded = {job_key(run.folder.name) for run in recorded_runs(env, group)}
     sweep = sweep_dir(env, group)
     existing = {job_key(p.name): p.name for p in sweep.glob("*") if p.is_dir()}
@@ -125,18 +136,30 @@ def run_group(env: str, group: str, extra: list[str], jobs: int, dry_run: bool =
             continue
         command = [str(BIN / "smarl-run"), "-m", *overrides, f"hydra.sweep.dir={sweep}"]
         pending.append((folder, [*command, f"hydra.sweep.subdir='{folder}'"]))  # holds = and ,
+    if reverse:
+        pending.reverse()
     if dry_run:
         for folder, _ in pending:
             print("would run:", folder, flush=True)
         return
     with ThreadPoolExecutor(max_workers=jobs) as pool:
-        codes = pool.map(launch, [command for _, command in pending])
+        codes = pool.map(lambda job: launch(sweep / job[0], job[1]), pending)
         failed = [folder for (folder, _), code in zip(pending, codes, strict=True) if code]
     if failed:
         raise SystemExit(f"thesis.py: {len(failed)} job(s) of {env}/{group} failed: {failed}")
 
 
-def launch(command: list[str]) -> int:
+def launch(folder: Path, command: list[str]) -> int:
+    """Run ``command`` (the job of ``folder``) unless the job has finished or a live process
+    trains it since the group's jobs were listed (another process on the same group)."""
+    from smarl.runner import claim_holder
+
+    if (folder / "summary.json").is_file():
+        print(f"= {folder.name}: finished meanwhile", flush=True)
+        return 0
+    if folder.is_dir() and (pid := claim_holder(folder)) is not None:
+        print(f"= {folder.name}: trained now by process {pid}", flush=True)
+        return 0
     print("+", " ".join(command), flush=True)
     return subprocess.run(command, cwd=ROOT).returncode
 
@@ -305,6 +328,9 @@ def main(argv: list[str] | None = None) -> None:
     p_run.add_argument("overrides", nargs="*", help="Hydra overrides for every job (after --)")
     p_run.add_argument("--jobs", type=int, default=2, help="jobs at a time (default 2)")
     p_run.add_argument("--dry-run", action="store_true", help="print the jobs it would run")
+    p_run.add_argument(
+        "--reverse", action="store_true", help="last job first (a second process on the group)"
+    )
     p_plot = sub.add_parser("plot", help="figures and tables of an env's finished groups")
     p_plot.add_argument("env")
     parser.add_argument("--runs", type=Path, default=RUNS, help="where the sweeps live")
@@ -315,7 +341,7 @@ def main(argv: list[str] | None = None) -> None:
         if any(o.startswith("hydra.launcher.") for o in args.overrides):
             parser.error("jobs run one Hydra job each; set how many at a time with --jobs N")
         for group in GROUPS if args.group == "all" else [args.group]:
-            run_group(args.env, group, args.overrides, args.jobs, args.dry_run)
+            run_group(args.env, group, args.overrides, args.jobs, args.dry_run, args.reverse)
     else:
         plot_env(args.env)
 

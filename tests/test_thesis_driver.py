@@ -133,7 +133,7 @@ def test_a_job_killed_before_its_first_checkpoint_starts_over(tmp_path: Path) ->
     assert again["eval"] == first["eval"] and again["process"]["resumed_from"] is None
 
 
-def test_a_job_held_by_a_live_process_is_refused(tmp_path: Path) -> None:
+def test_a_job_held_by_a_live_process_is_left_to_it(tmp_path: Path) -> None:
     thesis(tmp_path, "run", "market", "maddpg", "--", *TINY, "seed=0")
     (job,) = (tmp_path / "runs" / "market" / "maddpg").glob("*seed=0*")
     for item in [job / "checkpoints", job / "summary.json"]:  # as a job still training
@@ -153,7 +153,9 @@ def test_a_job_held_by_a_live_process_is_refused(tmp_path: Path) -> None:
         "seed=0",
     ]
     done = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
-    assert done.returncode != 0 and "already holds a run" in done.stderr + done.stdout
+    assert done.returncode == 0, done.stderr
+    assert f"trained now by process {os.getpid()}" in done.stdout and "+ " not in done.stdout
+    assert not (job / "checkpoints").exists()  # not launched
 
 
 def load_driver():
@@ -232,3 +234,35 @@ def test_the_headline_grid_holds_every_env_with_a_headline(tmp_path: Path) -> No
     table = (tmp_path / "headline" / "final_eval_return.md").read_text().splitlines()[4:]
     assert [line.split(" | ")[0] for line in table] == ["| highway_hard"] * 4 + ["| market"] * 4
     assert "| highway_hard | algo=maddpg | leader | 2 | -6 ± 1.4 |" in table  # -5, -7
+
+
+def test_a_second_process_takes_the_jobs_last_first_and_skips_what_another_holds(
+    tmp_path: Path,
+) -> None:
+    """``run --reverse`` lists the jobs last first; just before a job starts, one that has
+    finished, or that a live process of this host trains, is left to it."""
+    plan = thesis(tmp_path, "run", "--dry-run", "--reverse", "market", "maddpg", "--", *TINY)
+    order = [
+        line.split("would run: ")[1][:2] for line in plan.stdout.splitlines() if "would" in line
+    ]
+    assert order == ["2_", "1_", "0_"]
+
+    driver = load_driver()
+    marker = tmp_path / "launched"
+    command = [sys.executable, "-c", f"open({str(marker)!r}, 'a').write('x')"]
+    finished, held, free = (tmp_path / name for name in ("finished", "held", "free"))
+    for folder in (finished, held, free):
+        folder.mkdir()
+    (finished / "summary.json").write_text("{}")
+    host = socket.gethostname()
+    (held / "run.claim").write_text(f"pid {os.getpid()} host {host}\n")  # alive: this process
+    gone = subprocess.run(
+        [sys.executable, "-c", "import os; print(os.getpid())"],
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout.strip()
+    (free / "run.claim").write_text(f"pid {gone} host {host}\n")  # its process has exited
+    assert driver.launch(finished, command) == 0 and driver.launch(held, command) == 0
+    assert not marker.exists()  # neither was launched
+    assert driver.launch(free, command) == 0 and marker.read_text() == "x"

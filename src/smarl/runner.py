@@ -310,12 +310,19 @@ def claim_is_stale(run_dir: Path) -> bool:
     return pid is not None and not _alive(pid)
 
 
+def claim_holder(run_dir: Path) -> int | None:
+    """The pid of a live process of this host that holds ``run_dir``'s claim (it is training
+    there now), else None."""
+    pid = _claim_pid(run_dir)
+    return pid if pid is not None and _alive(pid) else None
+
+
 def take_over_claim(run_dir: Path) -> None:
     """Make ``run_dir``'s claim this resuming process's own, unless a live process of this
     host holds it: two processes training in one folder would interleave its checkpoints and
     logs (a resume started while the killed-looking run still trains)."""
-    pid = _claim_pid(run_dir)
-    if pid is not None and pid != os.getpid() and _alive(pid):
+    pid = claim_holder(run_dir)
+    if pid is not None and pid != os.getpid():
         raise ConfigError(
             f"{run_dir} is being trained now by process {pid} ({RUN_CLAIM}): wait for it to "
             "end, or stop it, before resuming"
