@@ -170,6 +170,12 @@ def test_diagnostics_table_averages_the_leaders_diagnostics_over_training_and_se
     for name in DIAGNOSTICS:  # the leader is firm0 (level 0)
         per_seed = [r.scalars[f"train/{name}/{r.roles[0]}"].values.mean() for r in runs]
         assert float(row[f"{name}_mean"]) == pytest.approx(np.mean(per_seed), rel=1e-6)
+    per_run = {r["seed"]: r for r in csv.DictReader(open(result["runs_csv"]))}
+    for run in runs:
+        mine = per_run[str(run.config["seed"])]
+        lp, lf = (run.scalars[f"train/{n}/{run.roles[0]}"].values for n in ("L_p", "L_f"))
+        assert float(mine["L_p"]) == pytest.approx(lp.mean(), rel=1e-6)
+        assert float(mine["L_f_above_L_p"]) == pytest.approx(np.mean(lf > lp))
     assert "‖g_f‖₁" in result["markdown"].read_text()
     # the run folders given one by one: the same table
     again = diagnostics_table(find_runs(sweep), sweep / "diag_each")

@@ -364,11 +364,15 @@ def diagnostics_table(
     folder: str | Path | Sequence[str | Path], out: str | Path | None = None
 ) -> dict[str, Any]:
     """Tables 4.1/4.2: mean over training of each leader diagnostic, mean +- std over seeds,
-    for the runs below ``folder`` (or below each of several folders, as :func:`plot_folder`)."""
+    for the runs below ``folder`` (or below each of several folders, as :func:`plot_folder`).
+
+    Beside ``diagnostics.csv``/``.md`` (a row per group), ``diagnostics_runs.csv`` has a row
+    per run: its means and ``L_f_above_L_p``, the fraction of logged points where the leader's
+    loss at its followers' current responses exceeds the one at the buffer's actions."""
     folders = [folder] if isinstance(folder, str | Path) else list(folder)
     runs = load_runs(folders, "train/L_p")
     keys, groups = make_groups(runs)
-    rows = []
+    rows, run_rows = [], []
     for group in groups:
         per_run = []  # [runs, diagnostics]: each run's mean over its leaders and logged points
         for run in group.runs:
@@ -377,8 +381,25 @@ def diagnostics_table(
             for name in DIAGNOSTICS:
                 curves = [c for role in leaders if (c := run.role_curve(f"train/{name}", role))]
                 values.append(float(np.mean([c.values.mean() for c in curves])) if curves else None)
-            if None not in values:
-                per_run.append(values)
+            if None in values:
+                continue
+            per_run.append(values)
+            above = [
+                float(np.mean(f.values > p.values))
+                for role in leaders
+                if (p := run.role_curve("train/L_p", role))
+                and (f := run.role_curve("train/L_f", role))
+                and len(p.values) == len(f.values)
+            ]
+            run_rows.append(
+                {
+                    "run": run_id(run),
+                    "group": group.label,
+                    "seed": run.config.get("seed"),
+                    **{name: value for name, value in zip(DIAGNOSTICS, values, strict=True)},
+                    "L_f_above_L_p": float(np.mean(above)) if above else None,
+                }
+            )
         if not per_run:
             continue
         mean, std = mean_std(np.array(per_run))
@@ -393,10 +414,11 @@ def diagnostics_table(
     out = Path(out) if out is not None else Path(folders[0]) / "plots"
     out.mkdir(parents=True, exist_ok=True)
     csv_path, md_path = out / "diagnostics.csv", out / "diagnostics.md"
-    with open(csv_path, "w", newline="") as handle:
-        writer = csv.DictWriter(handle, fieldnames=list(rows[0]))
-        writer.writeheader()
-        writer.writerows(rows)
+    for path, table in ((csv_path, rows), (out / "diagnostics_runs.csv", run_rows)):
+        with open(path, "w", newline="") as handle:
+            writer = csv.DictWriter(handle, fieldnames=list(table[0]))
+            writer.writeheader()
+            writer.writerows(table)
     header = "| group | agents | runs | L_p | L_f | ‖g_p‖₁ | ‖g_f‖₁ |"
     lines = ["Leader diagnostics, mean over training (mean ± sample std over seeds)", "", header]
     lines.append("|---|---|---|---|---|---|---|")
@@ -404,7 +426,13 @@ def diagnostics_table(
         cells = [f"{r[f'{n}_mean']:.4g} ± {r[f'{n}_std']:.2g}" for n in DIAGNOSTICS]
         lines.append(f"| {r['group']} | {r['agents']} | {r['runs']} | " + " | ".join(cells) + " |")
     md_path.write_text("\n".join(lines) + "\n")
-    return {"csv": csv_path, "markdown": md_path, "groups": len(rows), "runs": len(runs)}
+    return {
+        "csv": csv_path,
+        "markdown": md_path,
+        "runs_csv": out / "diagnostics_runs.csv",
+        "groups": len(rows),
+        "runs": len(runs),
+    }
 
 
 CURVE_FIELDS = ("run", "role", "level", "step", "value")
