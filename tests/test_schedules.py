@@ -105,22 +105,27 @@ def test_adaptive_alpha_follows_the_leaders_return_window_by_window() -> None:
         total_steps=100,
     )
     values = []
-    for window in ([1.0, 3.0], [4.0, 4.0], [0.0, 2.0], [1.0, 1.0], [5.0, 5.0], [6.0, 6.0]):
+    windows = ([1.0, 3.0], [0.0, 0.0], [4.0, 4.0], [0.0, 2.0], [1.0, 1.0], [5.0, 5.0], [6.0, 6.0])
+    for window in windows:
         schedule.observe(torch.tensor(window[:1]))
         schedule.observe(torch.tensor(window[1:]))  # a window may fill across calls
         values.append(schedule(0))
-    expected = [0.1, 0.6, 0.35, 0.35, 0.85, 1.0]  # baseline 2; 4 > 2; 1 < 4; 1 = 1; 5; 6
+    # baseline 2; 0 < 2 (0.1 - 0.25, clamped); 4 > 0; 1 < 4; 1 = 1; 5 > 1; 6 > 5 (clamped)
+    expected = [0.1, 0.0, 0.5, 0.25, 0.25, 0.75, 1.0]
     assert values == pytest.approx([0.8 * a for a in expected])
 
 
 def test_adaptive_alpha_resumes_from_its_state() -> None:
+    """Saved after alpha has moved off alpha_start and with a window half full: the resumed
+    schedule takes the next step from there (0.05 -> 0.10), as the uninterrupted one does."""
     first = make_schedule(AdaptiveConfig(window=3), total_steps=10)
-    first.observe(torch.tensor([1.0, 2.0, 3.0, 5.0]))  # one window done, one return pending
+    first.observe(torch.tensor([1.0, 2.0, 3.0, 5.0, 6.0, 7.0, 8.0]))  # 2 windows, 1 pending
+    assert first(0) == pytest.approx(0.05)
     second = make_schedule(AdaptiveConfig(window=3), total_steps=10)
     second.load_state_dict(first.state_dict())
     for schedule in (first, second):
-        schedule.observe(torch.tensor([6.0, 7.0]))
-    assert first(0) == second(0) == pytest.approx(0.05)
+        schedule.observe(torch.tensor([9.0, 9.0]))  # mean 8.67 > 6: raised
+    assert first(0) == second(0) == pytest.approx(0.10)
 
 
 @pytest.mark.parametrize(

@@ -44,6 +44,19 @@ def test_uniform_warmup_plays_uniform_random_actions(compose, tmp_path) -> None:
     assert stored.min() < -0.9 and stored.max() > 0.9
 
 
+@pytest.mark.parametrize(("total_steps", "windows"), [(160, 0), (192, 4)])
+def test_a_feedback_schedule_sees_no_warm_up_episode(compose, tmp_path, total_steps, windows):
+    """The market's episodes are one step long: 20 windows of 8 end during the 160 warm-up
+    steps of 8 copies, none of which the adaptive schedule may see; 4 end after it."""
+    overrides = ["env=market", "algo=smarl", "schedule=adaptive", "schedule.window=8"]
+    cfg = compose([*overrides, *FAST[1:], f"total_steps={total_steps}", "batch_size=8"])
+    runner = Runner(cfg, tmp_path / "run")
+    seen = []
+    runner.algo.schedule.observe = lambda returns: seen.extend(returns.tolist())
+    runner.train()
+    assert len(seen) == 8 * windows
+
+
 def test_unknown_warmup_actions_are_refused(compose) -> None:
     with pytest.raises(ConfigCompositionException) as err:
         compose(["warmup_actions=expert"])  # an Enum: Hydra lists the valid values

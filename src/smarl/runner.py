@@ -576,7 +576,9 @@ class Runner:
         step = self.env.step(actions)
         self.store(obs, actions, step)
         ended = self.episodes.add(step.reward, step.done)
-        if ended is not None:
+        if ended is not None and self.env_steps >= cfg.warmup_steps:
+            # only episodes that end once learning has begun: warm-up returns say nothing of
+            # the algorithm's choices (a feedback schedule would random-walk on them)
             self.algo.observe_episodes(ended)
         self.obs = step.obs
         self.env_steps += self.env.num_envs

@@ -62,7 +62,8 @@ class Algorithm(ABC):
 
     def observe_episodes(self, returns: Tensor) -> None:
         """Called by the runner with the training returns ``[k, n_roles]`` of the ``k`` episodes
-        that ended in the last rollout step (none: not called); e.g. for feedback schedules."""
+        that ended in the last rollout step, once warm-up is over (none: not called); e.g. for
+        feedback schedules."""
         return None
 
     def critic_estimates(self, batch: Batch) -> dict[str, Tensor]:
