@@ -208,6 +208,33 @@ def test_a_curvature_below_the_solves_precision_is_no_maximum() -> None:
         torch.testing.assert_close(slopes[1], torch.full((1, 1, 1), 500.0, dtype=torch.float32))
 
 
+def test_a_slope_steeper_than_the_bound_falls_back_on_any_level() -> None:
+    """A three-level chain, Q_1 = c_1 a_1^2 + a_0 a_1 / 2 and Q_2 = c_2 a_2^2 + a_1 a_2 / 10:
+    a_1 = a_0 / (4 |c_1|) and a_2 = a_1 / (20 |c_2|). A nearly flat middle (c_1 = -0.04, sample
+    2) gives the slope 6.25 on the leader; a nearly flat bottom (c_2 = -0.05, sample 1) the
+    slope 1 on the middle but 0.42 on the leader. Every block is negative definite, so only
+    ``max_slope`` flags them, on each follower's slope on the leader it is asked for."""
+    curvature_1 = torch.tensor([-0.6, -0.6, -0.04])  # sample 2: the middle nearly flat
+    curvature_2 = torch.tensor([-0.6, -0.05, -0.6])  # sample 1: the bottom nearly flat
+
+    def q(joint):
+        a0, a1, a2 = joint.unbind(1)
+        q1 = curvature_1 * a1**2 + 0.5 * a0 * a1
+        q2 = curvature_2 * a2**2 + 0.1 * a1 * a2
+        return torch.stack([-(a0**2), q1, q2])
+
+    joint = torch.zeros(3, 3)  # stationary for every level at a_0 = 0
+    slices = [slice(0, 1), slice(1, 2), slice(2, 3)]
+    slopes, ok = implicit_slopes(q, joint, slices, 0, [[1], [2]])
+    assert ok.all()  # every block is negative definite: without the bound nothing is flagged
+    steepest = torch.maximum(slopes[1].abs(), slopes[2].abs()).flatten()
+    assert steepest[0] < 1 and steepest[1] < 1 and steepest[2] > 5
+    _, bounded = implicit_slopes(q, joint, slices, 0, [[1], [2]], max_slope=5.0)
+    assert bounded.tolist() == [True, True, False]
+    _, one_level = implicit_slopes(q, joint, slices, 1, [[2]], max_slope=0.5)
+    assert one_level.tolist() == [True, False, True]  # the middle as a leader: 0.08, 1.0, 0.08
+
+
 class KnownCritics(torch.nn.Module):
     """Two roles with 1-D actions after a 5-D state: Q_0 = -(a_0 - 0.3)^2 + 0.7 a_0 a_1 +
     0.2 a_1 and Q_1 = c (a_1 - k a_0 - 0.1 x_0)^2 + b a_0 a_1^2 (c: ``curvature``, b:
@@ -332,6 +359,20 @@ def test_without_a_maximum_every_sample_falls_back_to_the_policy_path() -> None:
         torch.testing.assert_close(g, e)
 
 
+def test_smarls_slope_bound_sends_steeper_samples_to_the_policy_path() -> None:
+    """The known critics' slope is k = -0.6 in every sample: a bound of 0.5 sends the whole
+    batch to the policy path (its gradient then is the policy path's), 0.7 none of it."""
+    algo, batch = smarl_with_known_critics("implicit", curvature=-1.0)
+    policy_grads, _ = smarl_with_known_critics("policy", curvature=-1.0)[0].actor_gradients(batch)
+    algo.cfg.implicit_max_slope = 0.7
+    assert algo.actor_gradients(batch)[1]["ift_fallback"][0].item() == 0.0
+    algo.cfg.implicit_max_slope = 0.5
+    grads, metrics = algo.actor_gradients(batch)
+    assert metrics["ift_fallback"][0].item() == 1.0
+    for g, e in zip(grads[0], policy_grads[0], strict=True):
+        torch.testing.assert_close(g, e)
+
+
 def test_followers_far_from_their_critics_argmax_are_flagged_with_a_newton_bound() -> None:
     """Q_1 = -(a_1 - c - k a_0)^2: at a_1 = c + k a_0 the Newton step is 0; 0.5 away it is
     0.5, beyond a bound of 0.1 (the slope is still computed, but not to be used)."""
@@ -380,3 +421,6 @@ def test_the_newton_guard_is_on_by_default_and_must_be_positive() -> None:
         make_algo(
             "smarl", spec, model=smooth, follower_response="implicit", implicit_max_newton_step=0.0
         )
+    assert algo.cfg.implicit_max_slope is None
+    with pytest.raises(ConfigError, match="implicit_max_slope must be > 0"):
+        make_algo("smarl", spec, model=smooth, follower_response="implicit", implicit_max_slope=-1)

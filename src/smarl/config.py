@@ -260,7 +260,10 @@ RESUME_FREE_KEYS = ("resume", "progress")
 # Keys that change nothing unless another key has a value: dotted key -> (that key, the value).
 # Where such a key is inert, a run neither names a group by it (smarl.plot) nor refuses a resume
 # over it (smarl.checkpoint): its default may change between runs, as the Newton guard's did.
-INERT_UNLESS = {"algo.implicit_max_newton_step": ("algo.follower_response", "implicit")}
+INERT_UNLESS = {
+    "algo.implicit_max_newton_step": ("algo.follower_response", "implicit"),
+    "algo.implicit_max_slope": ("algo.follower_response", "implicit"),
+}
 
 
 def is_inert(config: dict[str, Any], key: str) -> bool:

@@ -35,7 +35,10 @@ some level,
   edge, where the constrained response does not move (slope 0, as a saturated actor's) and
   the unconstrained slope would mislead the leader;
 - with ``max_newton_step``, that step is longer than it (the followers stand away from their
-  critics' argmax, so the slopes are of a point they do not stand at).
+  critics' argmax, so the slopes are of a point they do not stand at);
+- with ``max_slope``, some entry of a follower's slope ``da_j/da_leader`` is larger than it in
+  magnitude (a block negative definite but nearly singular: its solve amplifies the critics'
+  errors into a response far steeper than any the followers' actors make).
 """
 
 from __future__ import annotations
@@ -91,6 +94,7 @@ def implicit_slopes(
     leader: int,
     levels_below: Sequence[Sequence[int]],
     max_newton_step: float | None = None,
+    max_slope: float | None = None,
 ) -> tuple[dict[int, Tensor], Tensor]:
     """``({j: da_j/da_leader [B, d_j, d_leader]}, ok [B])`` for every follower ``j`` of
     ``leader`` (``levels_below``: its follower levels, top first; ``slices[k]``: role ``k``'s
@@ -131,4 +135,8 @@ def implicit_slopes(
         response = extended
     lead = slices[leader]
     followers = [j for level in levels_below for j in level]
-    return {j: response[:, slices[j], lead] for j in followers}, ok
+    slopes = {j: response[:, slices[j], lead] for j in followers}
+    if max_slope is not None:
+        steepest = torch.stack([s.abs().amax(dim=(1, 2)) for s in slopes.values()]).amax(0)
+        ok &= steepest <= max_slope
+    return slopes, ok

@@ -82,6 +82,12 @@ class SmarlConfig(AlgoConfig):
     # without it a market leader collapsed to q = 0 in 2 of 8 four-structure runs, with it in
     # none of 36 (docs/implicit.md).
     implicit_max_newton_step: float | None = 0.1
+    # implicit only: a sample also falls back where a follower's slope da_j/da_i has an entry
+    # larger than this in magnitude (action units per action unit); null = no bound. A nearly
+    # singular Hessian that still passes the definiteness check gives slopes of 20-100 where
+    # the market's are below 1, and on the 4-level chain seed 1 such slopes collapsed the
+    # market (90% off); 5 took it to 15% and seed 0 from 2.31% to 0.77% (docs/implicit.md).
+    implicit_max_slope: float | None = None
     # Two timescales: each level learns leader_lr_ratio times as fast as the level below it
     # (actor lr of level h = actor_lr * ratio^(H-1-h)). Leaders that move slower than their
     # followers respond see followers near their best response, as the Stackelberg gradient
@@ -123,11 +129,10 @@ class SMARL(MADDPG):
         self.norm = FollowerNorm(cfg.follower_norm)
         self.primary_followers = PrimaryFollowers(cfg.primary_followers)
         self.follower_response = FollowerResponse(cfg.follower_response)
-        max_step = cfg.implicit_max_newton_step
-        if max_step is not None and not max_step > 0:
-            raise ConfigError(
-                f"algo.implicit_max_newton_step must be > 0 (action units) or null, got {max_step}"
-            )
+        for key in ("implicit_max_newton_step", "implicit_max_slope"):
+            bound = getattr(cfg, key)
+            if bound is not None and not bound > 0:
+                raise ConfigError(f"algo.{key} must be > 0 (action units) or null, got {bound}")
         critic_activation = cfg.model.critic_activation or cfg.model.activation
         if (
             self.follower_response is FollowerResponse.implicit
@@ -230,6 +235,7 @@ class SMARL(MADDPG):
             leader,
             levels,
             self.cfg.implicit_max_newton_step,
+            self.cfg.implicit_max_slope,
         )
         step = (action - action.detach())[..., None]  # zero, with a_i's gradient
         responses = {
