@@ -80,7 +80,7 @@ class SmarlConfig(AlgoConfig):
     # implicit only: a sample also falls back where one Newton step from the followers' actions
     # to their critics' argmax is longer than this (action units); null = no such check. 0.1:
     # without it a market leader collapsed to q = 0 in 2 of 8 four-structure runs, with it in
-    # none of 66 (docs/implicit.md).
+    # none of 66 (one market collapsed otherwise: implicit_max_slope below; docs/implicit.md).
     implicit_max_newton_step: float | None = 0.1
     # implicit only: a sample also falls back where a follower's slope da_j/da_i has an entry
     # larger than this in magnitude (action units per action unit); null = no bound. A nearly
